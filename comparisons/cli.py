@@ -31,8 +31,11 @@ def register_compare(subparsers) -> None:
         "compare", help="run the simple and hifi models from one state; figures, metrics, verdict, .rrd/.mcap",
         description="Cross-validate the sphere-ellipsoid (simple) and polyhedron-ellipsoid (hifi) models "
                     "(Meyer+23 §5) from one initial state.")
-    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
+    p.add_argument("scenario", nargs="?", default=None,
                    help=f"built-in name or .toml file (default {DEFAULT_SCENARIO})")
+    p.add_argument("--reference", metavar="REF.json",
+                   help="compare both models with an external reference trajectory (README 'External reference "
+                        "trajectories'): its inputs and t=0 state, hifi at its order, its sample times")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--years", type=float, help=f"run length in Julian years (default {DEFAULT_YEARS:g})")
     g.add_argument("--days", type=float, help="run length in days")
@@ -57,9 +60,17 @@ def _cmd_compare(args) -> int:
 
     from .compare import run_compare
 
-    if args.years is None and args.days is None:
-        args.years = DEFAULT_YEARS
-    scenario = _scenario_from_args(args)
+    reference = None
+    if args.reference:
+        from .reference_cli import scenario_from_reference
+
+        scenario, reference = scenario_from_reference(args)
+    else:
+        if args.scenario is None:
+            args.scenario = DEFAULT_SCENARIO
+        if args.years is None and args.days is None:
+            args.years = DEFAULT_YEARS
+        scenario = _scenario_from_args(args)
     out = Path(args.out) if args.out else Path("runs") / (
         f"compare-{scenario.name}-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}")
     factory = None
@@ -71,7 +82,7 @@ def _cmd_compare(args) -> int:
           f"{scenario.hifi.order}, output in {out}", file=sys.stderr)
     try:
         res = run_compare(scenario, out, mcap=not args.no_mcap, rrd=not args.no_rrd, initial_from=args.initial_from,
-                          progress_factory=factory,
+                          progress_factory=factory, reference=reference,
                           mcap_compression=None if args.mcap_compression == "none" else args.mcap_compression)
     except KeyboardInterrupt:
         print(f"fidelity compare: interrupted; recordings closed and readable in {out} "
@@ -84,6 +95,10 @@ def _cmd_compare(args) -> int:
         for c in v["checks"]:
             tag = {True: "pass", False: "FAIL", None: "n/a "}[c["passed"]]
             print(f"  [{tag}] {c['name']:<28s} |diff| = {c['value']:.4g} {c['unit']} (limit {c['limit']:.4g})")
+    if reference is not None and res.reference is not None:
+        from .reference_cli import print_reference
+
+        print_reference(res.reference)
     print(f"status        : {res.status}; wall time {res.wall_time_s:.1f} s (recording {res.record_time_s:.1f} s)")
     _print_files(out, res)
     return res.exit_code

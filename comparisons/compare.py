@@ -79,6 +79,7 @@ class CompareResult:
     wall_time_s: float
     initial_state: dict = field(default_factory=dict)
     record_time_s: float = 0.0
+    reference: dict | None = None  # comparisons.reference.reference_section (--reference)
 
     @property
     def exit_code(self) -> int:
@@ -138,7 +139,7 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
                 progress_factory: Callable[[str], Any] | None = None, window_s: float | None = None,
                 thresholds_path=None, model_options: dict | None = None,
                 mcap_state_encoding: str = "protobuf", mcap_compression: str | None = None, chunk_hook: Callable[[str, Any], None] | None = None,
-                write_parquet: bool = True) -> CompareResult:
+                write_parquet: bool = True, reference=None) -> CompareResult:
     """Run ``models`` (two) on ``scenario`` from one initial state and write the comparison.
 
     Parameters
@@ -167,6 +168,11 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     chunk_hook : ``hook(label, ChunkInfo)`` after every chunk (tests: interruption).
     write_parquet : also write each model's ``timeseries.parquet`` + ``summary.json`` into
         ``out_dir/<label>/``.
+    reference : fidelity.reference.Reference, optional
+        An external reference trajectory (``fidelity compare --reference``): ``scenario`` must be its
+        ``ref.scenario`` (possibly with overrides); it is recorded as a third trajectory
+        (``/reference``), compared with each model at its sample times (report ``reference``) and
+        drawn in the figures (comparisons/reference.py).
 
     Returns
     -------
@@ -186,6 +192,11 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     out.mkdir(parents=True, exist_ok=True)
     thresholds = M.load_thresholds(thresholds_path)
     t_wall0 = time.monotonic()
+    ref_check = None
+    if reference is not None:  # conventions checked on the reference's own states before any work
+        from fidelity.reference import consistency
+
+        ref_check = consistency(reference, build_setup(scenario, "hifi", model_options=model_options)[1])
 
     if initial_from not in ("each",) + models:
         raise ConfigError("initial_from", f"must be one of the compared models {list(models)} or 'each', "
@@ -215,7 +226,7 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     rrd_rec = None
     if rrd:
         files["rrd"] = str(out / "compare.rrd")
-        rrd_rec = RerunRecorder(out / "compare.rrd", meta, models=labels)
+        rrd_rec = RerunRecorder(out / "compare.rrd", meta, models=labels + (("reference",) if reference is not None else ()))
         recs.append(rrd_rec)
     rec_time = [0.0]
 
@@ -260,6 +271,10 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
             diffed[0] = k0 + m
 
         try:
+            if reference is not None and rec is not None:
+                from .reference import record_reference
+
+                record_reference(rec, reference, ref_setup.system)
             for i, (lab, model) in enumerate(zip(labels, models)):
                 offset = [0]
 
@@ -314,10 +329,18 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     result = CompareResult(labels=labels, results=results, t=t, tables=tables, metrics=met, verdict=ver,
                            files=files, status=status, wall_time_s=wall, initial_state=init,
                            record_time_s=record_time)
+    extra = None
+    if reference is not None:
+        from . import reference as RF
+
+        result.reference = RF.reference_section(reference, tables, dict(zip(labels, models)), ref_check)
+        extra = {RF.LABEL: (RF.reference_table(reference), RF.reference_energies_J(reference))}
     if figures:
         from . import plots
 
-        files.update(plots.write_figures(out, t, tables, labels, ref_E, met))
+        files.update(plots.write_figures(out, t, tables, labels, ref_E, met, extra=extra))
+        if reference is not None:
+            files["reference_png"] = RF.write_reference_figure(out, reference, tables, result.reference)
     from . import report
 
     files["report_md"] = str(out / "report.md")

@@ -42,12 +42,15 @@ def _name(lab: str) -> str:
     return _NAMES.get(lab, lab)
 
 
-def write_figures(out_dir, t, tables, labels, ref_energies, metrics) -> dict:
+def write_figures(out_dir, t, tables, labels, ref_energies, metrics, extra=None) -> dict:
     """Write the four PNGs into ``out_dir``; returns ``{name: path}``.
 
     t : (n,) aligned times [s]; tables : {label: columns}; labels : (baseline, other);
-    ref_energies : {label: {column: J}}; metrics : comparisons.metrics.compare_metrics output.
+    ref_energies : {label: {column: J}}; metrics : comparisons.metrics.compare_metrics output;
+    extra : optional {label: (columns, {energy column: normalisation J})} of further trajectories on
+    the same sample grid (the external reference), drawn in black on energy.png and euler.png.
     """
+    extra = extra or {}
     plt = _plt()
     out = Path(out_dir)
     n = t.size
@@ -61,6 +64,9 @@ def write_figures(out_dir, t, tables, labels, ref_energies, metrics) -> dict:
         for i, lab in reversed(list(enumerate(labels))):  # baseline drawn last, on top
             ref = ref_energies[lab][col]
             ax.plot(ty, np.asarray(tables[lab][col][:n]) / ref, label=_name(lab), **_STYLE[i])
+        for lab, (tb, en) in extra.items():
+            m = min(n, len(tb[col]))
+            ax.plot(ty[:m], np.asarray(tb[col][:m]) / en[col], color="k", lw=0.8, ls="--", label=lab)
         ax.set_ylabel(f"{title} / pre-impact")
         ax.ticklabel_format(axis="y", useOffset=False)
         ax.grid(alpha=0.3)
@@ -76,6 +82,10 @@ def write_figures(out_dir, t, tables, labels, ref_energies, metrics) -> dict:
     for ax, (col, sym, name) in zip(axes, M.ANGLES):
         for i, lab in reversed(list(enumerate(labels))):  # baseline drawn last, on top
             ax.plot(ty, ang[lab][col], label=_name(lab), **_STYLE[i])
+        for lab, (tb, _) in extra.items():
+            m = min(n, len(tb[col]))
+            ax.plot(ty[:m], M.angles_deg({c: np.asarray(tb[c][:m]) for c, _, _ in M.ANGLES})[col], color="k", lw=0.8,
+                    ls="--", label=lab)
         ax.set_ylabel(f"$\\theta_{sym[-1]}$ ({name}) [deg]")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)

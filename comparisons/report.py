@@ -50,6 +50,8 @@ def write_reports(out_dir, scenario, result, *, models: dict, reference_energies
         "metrics": result.metrics,
         "files": dict(result.files),
     }
+    if getattr(result, "reference", None) is not None:  # fidelity compare --reference
+        doc["reference"] = result.reference
     write_json_atomic(out / "report.json", doc)
     md = markdown(doc)
     tmp = out / ".report.md.partial"
@@ -147,4 +149,8 @@ def markdown(doc: dict) -> str:
         if k in doc["files"]:
             L.append(f"![{k}]({Path(doc['files'][k]).name})")
     L.append("")
+    if doc.get("reference"):
+        from .reference import markdown_section
+
+        L.append(markdown_section(doc["reference"]))
     return "\n".join(L)
