@@ -900,3 +900,7 @@ def _t_id_hifi(ctx):
 def _t_h_hifi(ctx):
     return _tidal_H(_tidal_run(ctx, "hifi", "generated", 5.0))
 
+
+
+# GUBAS replays and the independent tidal checks (fidelity/checks/external.py)
+from fidelity.checks import external as _external  # noqa: E402,F401 - registers its checks
