@@ -29,7 +29,7 @@ __all__ = ["main", "build_parser"]
 
 ENTRY_POINT_GROUP = "fidelity.commands"
 #: In-tree contributors tried in addition to installed entry points (running from a source tree).
-_IN_TREE = (("fidelity.checks.cli", "register"),)
+_IN_TREE = (("fidelity.checks.cli", "register"), ("fidelity.reference", "register"))
 
 
 def _add_run(sub) -> None:
