@@ -56,8 +56,8 @@ def test_binned_series_matches_direct_numpy_over_arbitrary_chunks():
 def test_window_stats_and_conservation_reducers():
     t = np.linspace(0.0, 10.0, 101)
     E = -1.0 - 1e-3 * np.sin(t)
-    tb = {"t_s": t, "y": t ** 2, "energy_total_J": E, "Hx": np.zeros_like(t), "Hy": np.zeros_like(t),
-          "Hz": 1.0 + 0.0 * t}
+    tb = {"t_s": t, "y": t ** 2, "energy_total_J": E, "energy_free_J": 0.01 + 0.0 * t, "Hx": np.zeros_like(t),
+          "Hy": np.zeros_like(t), "Hz": 1.0 + 0.0 * t}
     w = C.WindowStats({"a": (0.0, 2.0), "b": (8.0, 10.0)}, ("y",))
     c = C.Conservation()
     for sl in (slice(0, 40), slice(40, 101)):
@@ -67,6 +67,8 @@ def test_window_stats_and_conservation_reducers():
     assert w.max("a", "y") == 4.0 and w.min("b", "y") == 64.0
     assert w.mean("a", "y") == pytest.approx(np.mean(t[t <= 2.0] ** 2), rel=1e-14)
     assert c.max_dE == pytest.approx(np.max(np.abs(E - E[0])), rel=1e-12)  # |E0| = 1
+    assert c.max_dE_free == pytest.approx(np.max(np.abs(E - E[0])) / 0.01, rel=1e-12)  # over |E_free(0)|
+    assert c.final_dE_free == pytest.approx((E[-1] - E[0]) / 0.01, rel=1e-12)
     assert c.max_dH == 0.0
 
 
@@ -206,12 +208,13 @@ def test_integrator_check_tiny(tmp_path):
     res = run_study("integrator-check", _opts(tmp_path, years=0.02))
     _files_exist(res)
     d = res["data"]
-    # the paper's criterion on the total energy, |dE/E| <= 5e-7 over 200 yr (note §G), prorated to the
-    # 0.02-yr run: 5e-11 (this study reports errors relative to the totals, as the paper does)
-    assert d["conservative"]["max_rel_energy_error"] < 5e-7 * 0.02 / 200
+    # the paper's criterion |dE/E| <= 5e-7 over 200 yr (note §G), prorated to the 0.02-yr run: 5e-11,
+    # applied (as in the catalogue) to the error over |E_free(0)|, which the primary's spin cannot mask
+    assert d["normalisation"] == "|E_free(0)|"
+    assert d["conservative"]["max_energy_error_over_free"] < 5e-7 * 0.02 / 200
     assert d["conservative"]["max_rel_H_error"] < 5e-7 * 0.02 / 200
     # tides dissipate: E decreases (note §B.4), by far more than the control's error
-    assert d["dissipative"]["final_rel_energy_change"] < -100 * d["conservative"]["max_rel_energy_error"]
+    assert d["dissipative"]["final_energy_change_over_free"] < -100 * d["conservative"]["max_energy_error_over_free"]
     assert res["ok"]
 
 

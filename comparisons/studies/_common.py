@@ -255,31 +255,50 @@ class WindowStats:
 
 
 class Conservation:
-    """max |E - E0|/|E0| (E = energy_total_J) and max |H - H0|/|H0| over all samples (E0, H0: first sample)."""
+    """Streaming energy / angular-momentum errors over all samples, through the one implementation
+    :func:`fidelity.output.conservation_errors` applied to (first sample + each chunk).
+
+    Both normalisations of that function: ``max_rel_energy_error`` = max |E - E0|/|E0| and
+    ``max_rel_H_error`` = max |H - H0|/|H0| (totals, E = energy_total_J), and
+    ``max_energy_error_over_free`` = max |E - E0| / |E_free(0)| (orbit + secondary, the catalogue's
+    normalisation: the primary's ~125x larger spin energy cannot hide an error) with
+    ``final_energy_change_over_free``.
+    """
+
+    _KEYS = ("energy_total_J", "energy_free_J", "Hx", "Hy", "Hz")
 
     def __init__(self):
+        self.first = None
         self.E0 = None
-        self.H0 = None
+        self.Efree0 = None
         self.max_dE = 0.0
         self.max_dH = 0.0
         self.final_dE = 0.0
+        self.max_dE_free = 0.0
+        self.final_dE_free = 0.0
 
     def add(self, table: Mapping[str, np.ndarray]) -> None:
+        from fidelity.output import conservation_errors
+
         E = np.asarray(table["energy_total_J"])
         if E.size == 0:
             return
-        H = np.column_stack([table["Hx"], table["Hy"], table["Hz"]])
-        if self.E0 is None:
-            self.E0, self.H0 = float(E[0]), H[0].copy()
-        dE = (E - self.E0) / abs(self.E0)
-        self.max_dE = max(self.max_dE, float(np.max(np.abs(dE))))
-        self.final_dE = float(dE[-1])
-        dH = np.linalg.norm(H - self.H0, axis=1) / np.linalg.norm(self.H0)
-        self.max_dH = max(self.max_dH, float(np.max(dH)))
+        if self.first is None:
+            self.first = {k: float(np.asarray(table[k])[0]) for k in self._KEYS}
+            self.E0, self.Efree0 = self.first["energy_total_J"], self.first["energy_free_J"]
+        tb = {k: np.concatenate([[self.first[k]], np.asarray(table[k], float)]) for k in self._KEYS}
+        c = conservation_errors(tb)
+        self.max_dE = max(self.max_dE, c["max_rel_energy_error"])
+        self.max_dH = max(self.max_dH, c["max_rel_H_error"])
+        self.final_dE = c["final_rel_energy_change"]
+        self.max_dE_free = max(self.max_dE_free, c["max_energy_error_over_free"])
+        self.final_dE_free = float((E[-1] - self.E0) / abs(self.Efree0))
 
     def to_dict(self) -> dict:
         return {"max_rel_energy_error": self.max_dE, "final_rel_energy_change": self.final_dE,
-                "max_rel_H_error": self.max_dH, "E0_J": self.E0}
+                "max_rel_H_error": self.max_dH, "E0_J": self.E0,
+                "max_energy_error_over_free": self.max_dE_free, "final_energy_change_over_free": self.final_dE_free,
+                "E_free0_J": self.Efree0}
 
 
 # --------------------------------------------------------------------------------------------
