@@ -539,7 +539,7 @@ def _tol_halving(model, y0, days, n, rtol):
 
 
 @register_check("convergence.tolerance.simple", "ci",
-                "simple model, beta=3, 30 d: scaled state change when the default tolerance (1e-12) is halved")
+                "simple model, beta=3, 30 d: scaled state change when the default tolerance (3e-13) is halved")
 def _v_tol_simple(ctx):
     from mutual_potential.integrate import DEFAULT_RTOL
 
@@ -549,7 +549,7 @@ def _v_tol_simple(ctx):
 
 @register_check("convergence.tolerance.hifi", "ci",
                 "hifi order 4, generated polyhedral primary, beta=3, 10 d: scaled state change when the default "
-                "tolerance (1e-12) is halved")
+                "tolerance (3e-13) is halved")
 def _v_tol_hifi(ctx):
     from mutual_potential.integrate import DEFAULT_RTOL
 
