@@ -573,7 +573,9 @@ def fit_density_stroboscopic(scenario: Scenario, model: str = "simple", *, start
         prev = (rho, P)
         rho = new
         P = measure(rho)
-    else:
+    # converged when the period measured after the LAST update meets the tolerance (also when that
+    # update was the last allowed iteration)
+    if not abs(P / P_target - 1.0) < tol:
         raise RuntimeError(f"density fit did not converge in {max_iter} iterations: {history}")
     return DensityFit(density=rho, method="stroboscopic", target_period_s=P_target, history=tuple(history))
 

@@ -245,6 +245,22 @@ def test_iterative_density_fit_agrees_with_closed_form(stable):
     assert fit.history[0][1] / HOUR_S == pytest.approx(11.948, abs=5e-4)
 
 
+def test_density_fit_converging_on_the_last_iteration(stable):
+    """A fit whose last allowed update converges returns it (the period measured after the last
+    update is checked), and one that has not converged still raises.
+
+    For the simple model the equilibrium period is exactly P ~ rho^(-1/2) (note §E.3), so the first
+    update rho (P/P_target)^2 lands on the closed form to the period's measurement error (~1e-11 over
+    1 d): with max_iter = 1 the fit converges exactly on its last iteration. Tolerance 1e-8 on P
+    (1000x that error) and 2e-8 on rho (rho ~ P^-2).
+    """
+    fit = fit_density_stroboscopic(stable, "simple", start_density=2000.0, days=1.0, rtol_period=1e-8, max_iter=1)
+    assert len(fit.history) == 2  # the start and the one update
+    assert fit.density == pytest.approx(closed_form_density(stable), rel=2e-8)
+    with pytest.raises(RuntimeError, match="did not converge in 0 iterations"):
+        fit_density_stroboscopic(stable, "simple", start_density=2000.0, days=1.0, rtol_period=1e-8, max_iter=0)
+
+
 # ------------------------------------------------------------------ polyhedral Didymos primary
 
 
