@@ -191,7 +191,17 @@ def test_short_compare_files(short_compare):
     # a 3-day run: the amplitude check is assessed, the damping checks (min_years = 1) are not
     checks = {c["name"]: c for c in rep["verdict"]["checks"]}
     amp_check = checks["theta3_amplitude"]
-    assert amp_check["passed"] is (amp_check["value"] <= amp_check["limit"])
+    # the check's value and limit recomputed from the samples and the thresholds file ...
+    c = M.load_thresholds()["checks"]["theta3_amplitude"]
+    amps = {lab: math.degrees(np.max(np.abs(res.tables[lab]["yaw_rad"]))) for lab in ("simple", "hifi")}
+    assert amp_check["value"] == pytest.approx(abs(amps["hifi"] - amps["simple"]), rel=1e-12)
+    assert amp_check["limit"] == pytest.approx(max(c["rel"] * amps["simple"], c["abs"]), rel=1e-12)
+    # ... and the physics: from one state the models differ by the primary's figure only (the
+    # eps_A/e ~ 0.12 mismatch of the eccentricity-forced libration plus the free libration it
+    # excites, thresholds.toml), within the 20 % limit; a wrong kick, torque or set-up in either
+    # model moves the ~11 deg amplitude by degrees and fails here
+    assert amp_check["passed"] is True
+    assert 0.0 < amp_check["value"] < 0.2 * amps["simple"]
     assert checks["theta3_damping_linear"]["passed"] is None
     # one initial state for both models
     assert rep["initial_state"]["initial_from"] == "hifi"
