@@ -334,6 +334,7 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
         from . import reference as RF
 
         result.reference = RF.reference_section(reference, tables, dict(zip(labels, models)), ref_check)
+        result.verdict = RF.reference_verdict(result.verdict, result.reference)
         extra = {RF.LABEL: (RF.reference_table(reference), RF.reference_energies_J(reference))}
     if figures:
         from . import plots

@@ -20,8 +20,8 @@ import numpy as np
 from fidelity.reference import METRICS, REL_METRICS, Reference, check_prefix, reference_differences, reference_table
 from fidelity.units import DAY_S
 
-__all__ = ["LABEL", "reference_section", "record_reference", "write_reference_figure", "markdown_section",
-           "limits"]
+__all__ = ["LABEL", "reference_section", "reference_verdict", "record_reference", "write_reference_figure",
+           "markdown_section", "limits"]
 
 #: Label of the reference in recordings, tables and figures.
 LABEL = "reference"
@@ -68,6 +68,25 @@ def reference_section(ref: Reference, tables: Mapping[str, Mapping], models: Map
             d["passed"][m] = None if (L is None or v is None) else bool(math.isfinite(v) and v <= L[0])
         sec["models"][lab] = d
     return sec
+
+
+def reference_verdict(verdict: dict, section: dict) -> dict:
+    """The verdict of a reference comparison: the reference's limits decide.
+
+    The simple-vs-hifi checks of ``[compare]`` are set for the Meyer+23 §5 set-up (the hifi
+    equilibrium + the beta = 3 impact, thresholds.toml); from an arbitrary reference state their
+    reasons do not hold, so they are reported with ``passed = None`` and that reason (values kept).
+    ``overall``: "fail" if any model misses a reference limit, "pass" if every limited metric is
+    met, "not assessed" when the thresholds file has no limits for this reference.
+    """
+    v = dict(verdict)
+    why = ("not assessed with --reference: the [compare] thresholds are set for the Meyer+23 §5 set-up "
+           "(hifi equilibrium + beta = 3 impact); the models are judged against the reference instead")
+    v["checks"] = [{**c, "passed": None, "not_assessed_reason": why} for c in verdict["checks"]]
+    res = [p for d in section["models"].values() for p in d["passed"].values() if p is not None]
+    v["overall"] = "fail" if any(p is False for p in res) else ("pass" if res else "not assessed")
+    v["decided_by"] = f"reference {section['code']} {section['name']} ({section['threshold_prefix']}.*)"
+    return v
 
 
 def record_reference(rec, ref: Reference, system) -> None:

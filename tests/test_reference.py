@@ -196,6 +196,10 @@ def test_compare_with_reference_writes_third_trajectory(own_reference, tmp_path)
         assert m["max_abs_diff"]["position_m"] < 1e-6
     assert len(read_mcap_table(out / "compare.mcap", "/reference/state")["t_s"]) == 49
     assert "External reference" in (out / "report.md").read_text()
+    # no limits for this reference in thresholds.toml; the simple-vs-hifi checks (set for the paper's
+    # impact set-up) are reported but not assessed
+    assert doc["verdict"]["overall"] == "not assessed"
+    assert all(c["passed"] is None for c in doc["verdict"]["checks"])
     assert (out / "reference.png").is_file()
 
 
