@@ -50,7 +50,9 @@ def print_reference(sec: dict) -> None:
     """Print the reference block of the report (one line per model and metric)."""
     from fidelity.reference import METRICS, REL_METRICS
 
-    print(f"reference     : {sec['code']} {sec['name']} (order {sec['order']}, {sec['n_samples']} samples)")
+    print(f"reference     : {sec['code']} {sec['name']} (order {sec['order']}, {sec['n_samples']} samples); the verdict "
+          f"above is decided by its limits ({sec['threshold_prefix']}.* in fidelity/thresholds.toml, none: not "
+          "assessed); the [compare] checks are for the paper's impact set-up")
     for lab, d in sec["models"].items():
         parts = []
         for m in METRICS + REL_METRICS:
