@@ -667,7 +667,8 @@ def shared_gubas_path(name: str) -> Path | None:
 # --------------------------------------------------------------------------------------------
 
 _INPUT_KEYS = ("scenario", "G_m3_kg_s2", "expansion_order", "primary", "secondary")
-_INPUT_OPTIONAL = ("description", "code", "code_version", "dissipation", "integrator", "accuracy_note")
+_INPUT_OPTIONAL = ("description", "code", "code_version", "dissipation", "integrator", "accuracy_note",
+                   "inertia_integrals", "inertia_integrals_note")
 
 
 def _read_plain(path: Path) -> dict:
@@ -708,7 +709,8 @@ def convert_trajectory(trajectory: str | os.PathLike, inputs: str | os.PathLike 
         principal axes). Our own ``timeseries.parquet`` qualifies for analytic bodies.
     inputs : JSON file (or mapping) with the reference's input keys ``scenario, G_m3_kg_s2,
         expansion_order, primary, secondary`` (+ optional ``description, code, code_version,
-        dissipation, integrator, accuracy_note``); mesh paths relative to that JSON file.
+        dissipation, integrator, accuracy_note, inertia_integrals, inertia_integrals_note``); mesh
+        paths relative to that JSON file.
     Quaternions must be unit to ``qtol`` (else ReferenceError). The derived columns (sep, Euler angles,
     librations, a, e, energies with the order-N mutual potential of this project, H) are computed
     from the state with the hifi model's diagnostics.

@@ -239,3 +239,77 @@ def test_gubas_check_skips_without_data(monkeypatch):
     chk = registered_checks()["reference.gubas.sphere-ell-order2-kick.hifi.yaw_rad"]
     with pytest.raises(CheckSkipped, match="not found"):
         chk.func(CheckContext("ci"))
+
+
+def _rot(axis, ang):
+    c, s = np.cos(ang), np.sin(ang)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    M = np.eye(3)
+    M[i, i], M[i, j], M[j, i], M[j, j] = c, -s, s, c
+    return M
+
+
+def test_mesh_file_frame_is_not_principal(tmp_path):
+    """A mesh whose file axes are NOT principal (the generated primary turned by a proper rotation):
+    the reference's A frame is the file frame, the reader maps it onto the model's principal frame,
+    stated file-frame inertia integrals (computed here directly from the turned vertices) are
+    reproduced, the same integrals stated in the principal frame are refused, and a hifi run written
+    in file-frame attitudes and spins replays to round-off."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from fidelity.config import parse_scenario
+    from fidelity.run import run_scenario
+    from mutual_potential.kernels.frames import dcm_to_quat, quat_to_dcm
+    from polyhedra import mesh as pmesh
+    from polyhedra import shapes
+    from polyhedra.integrals import polyhedron_integrals
+
+    P = shapes.didymos_like_primary()
+    Q = _rot(2, 0.7) @ _rot(0, 2.0) @ _rot(1, -0.4)      # file <- principal, proper
+    Vf = np.asarray(P.vertices, float) @ Q.T
+    F = np.asarray(P.faces, int)
+    obj = tmp_path / "turned.obj"
+    obj.write_text("\n".join([f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in Vf]
+                             + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F]) + "\n")
+    rot = np.asarray(pmesh.to_principal_frame(pmesh.load_mesh(obj)).rotation, float)
+    assert np.max(np.abs(rot - np.eye(3))) > 0.1  # the file axes are not the principal axes
+    wA_file = np.array([0.0, 0.0, 2 * np.pi / (2.26 * 3600.0)])  # spin about the file z (not principal)
+    sc = parse_scenario({"primary": {"shape": "polyhedron", "mesh": str(obj)},
+                         "secondary": {"shape": "ellipsoid", "semiaxes_m": INPUTS["secondary"]["semiaxes_m"]},
+                         "dissipation": {"tides": False, "npa": False}, "system": {"G": 6.674e-11},
+                         "run": {"days": 0.5, "output_cadence_s": 1800.0}, "hifi": {"order": 4},
+                         "initial_state": {"r_m": [1200.0, 0.0, 0.0], "v_m_s": [0.0, 0.1754, 0.0],
+                                           "R_primary": np.eye(3).tolist(), "omega_primary_rad_s": (rot.T @ wA_file).tolist(),
+                                           "R_secondary": np.diag([-1.0, -1.0, 1.0]).tolist(),
+                                           "omega_secondary_rad_s": [0.0, 0.0, 1.4628e-4]}})
+    res = run_scenario(sc, "hifi")
+    tb = {k: np.asarray(res.table[k], float).copy() for k in res.table}
+    for i in range(tb["t_s"].size):  # principal-frame attitude and spin -> file frame
+        RA = quat_to_dcm(np.array([tb[f"qA_{k}"][i] for k in "wxyz"])) @ rot.T
+        q = dcm_to_quat(np.ascontiguousarray(RA))
+        for j, k in enumerate("wxyz"):
+            tb[f"qA_{k}"][i] = q[j]
+        w = rot @ np.array([tb["wA_x"][i], tb["wA_y"][i], tb["wA_z"][i]])
+        tb["wA_x"][i], tb["wA_y"][i], tb["wA_z"][i] = w
+    pq.write_table(pa.table(tb), tmp_path / "traj.parquet")
+    T_file = polyhedron_integrals(Vf, F, 2200.0, 4)
+    stated = {f"{l}{m}{n}": float(T_file[l, m, n]) for l in range(5) for m in range(5) for n in range(5) if l + m + n <= 4}
+    inputs = {**INPUTS, "scenario": "turned-mesh", "expansion_order": 4,
+              "primary": {"shape": "polyhedron", "mesh": "turned.obj", "density_kg_m3": 2200.0},
+              "inertia_integrals": {"primary": {"T_SI": stated}}}
+    (tmp_path / "inputs.json").write_text(json.dumps(inputs))
+    j, _ = convert_trajectory(tmp_path / "traj.parquet", tmp_path / "inputs.json", tmp_path / "out" / "turned.json")
+    ref = load_reference(j)
+    assert ref.info["integrals_max_rel_diff"]["primary"] < 1e-13
+    assert np.max(np.abs(ref.rotations[0] - rot)) == 0.0
+    d = reference_differences(ref, run_reference(ref, "hifi").table)
+    # same model and state up to the attitude round trips (~1e-16), over 0.5 d
+    assert d["max_abs_diff"]["position_m"] < 1e-7 and d["max_abs_diff"]["yaw_rad"] < 1e-10
+    # the same integrals stated in the principal frame: a frame mix-up, refused
+    T_pr = polyhedron_integrals(np.asarray(P.vertices, float), F, 2200.0, 4)
+    doc = json.loads(j.read_text())
+    doc["inertia_integrals"] = {"primary": {"T_SI": {k: float(T_pr[int(k[0]), int(k[1]), int(k[2])]) for k in stated}}}
+    (tmp_path / "out" / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(ReferenceError, match="not the mesh's axes"):
+        load_reference(tmp_path / "out" / "bad.json")
