@@ -178,6 +178,14 @@ class ImpactConfig:
 
     ``beta`` absent (None) means no impact. Angles in degrees (edge units), mass in kg, speed in
     m/s. ``sign_radial`` and ``sign_normal`` are s_r and s_h of note §E.2 (UNVERIFIED signs).
+
+    ``delta_v_rth_m_s`` (alternative to ``beta``): the measured velocity change of the secondary
+    given directly in the orbit frame (e_r radial away from the primary, e_t along the orbital
+    velocity, e_h orbit normal) [m/s], e.g. DART's along-track (0, -2.63e-3, 0) (Naidu et al. 2024).
+    ``secondary_before_axis_ratios``: the secondary's shape (a/b, b/c) *before* the impact, same mean
+    radius and density as ``[secondary]`` (mass conserved); the pre-impact equilibrium is built with
+    it and the impact reshapes the body into ``[secondary]`` (DART's global reshaping, Raducan et al.
+    2024). Needs ``[secondary]`` given by ``axis_ratios`` + ``mean_radius_m``.
     """
 
     beta: float | None = None
@@ -188,6 +196,8 @@ class ImpactConfig:
     sign_radial: int = 1
     sign_normal: int = 1
     formula: str = "recommended"
+    delta_v_rth_m_s: tuple[float, float, float] | None = None
+    secondary_before_axis_ratios: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -207,6 +217,11 @@ class RunConfig:
     Exactly one of ``years`` / ``days``. ``separation_m``, ``primary_period_h`` and
     ``orbit_period_h`` are Meyer+23 Table 1 values; ``orbit_period_h`` is the target of the
     stroboscopic density fit (note §E.5), done only when ``fit_density`` is true.
+    ``fit_separation`` (alternative to ``fit_density``): keep the densities and solve the
+    separation whose synchronous period equals ``orbit_period_h`` (fidelity.setup.separation_for_period);
+    ``separation_m`` is then only the solver's starting scale.
+    ``epoch``: calendar time of t = 0 (ISO 8601 UTC, e.g. ``"2022-09-26T23:14:00Z"``, DART's impact);
+    outputs then carry UTC dates (fidelity.epoch). Absent: no calendar time base.
     """
 
     years: float | None = None
@@ -220,6 +235,8 @@ class RunConfig:
     fit_method: str = "closed-form"
     fit_days: float = 5.0
     fit_rtol: float = 1e-10
+    fit_separation: bool = False
+    epoch: str | None = None
 
     @property
     def duration_s(self) -> float | None:
@@ -602,6 +619,17 @@ def _validate(s: Scenario) -> Scenario:
         if getattr(im, k) not in (1, -1):
             raise ConfigError(f"impact.{k}", f"must be +1 or -1, got {getattr(im, k)!r}")
     _choice("impact.formula", im.formula, IMPACT_FORMULAS)
+    if im.delta_v_rth_m_s is not None and im.beta is not None:
+        raise ConfigError("impact.delta_v_rth_m_s", "give either impact.beta (impact geometry of note §E.2) "
+                          "or impact.delta_v_rth_m_s (measured velocity change), not both")
+    if im.secondary_before_axis_ratios is not None:
+        for i, x in enumerate(im.secondary_before_axis_ratios):
+            if not x >= 1.0:
+                raise ConfigError(f"impact.secondary_before_axis_ratios[{i}]",
+                                  f"axis ratio {('a/b', 'b/c')[i]} must be >= 1, got {x!r}")
+        if secondary.shape != "ellipsoid" or secondary.axis_ratios is None:
+            raise ConfigError("impact.secondary_before_axis_ratios", "the reshaping impact needs [secondary] "
+                              "given by axis_ratios + mean_radius_m (the mean radius is kept)")
 
     it = s.integrator
     from mutual_potential.integrate import METHODS
@@ -625,6 +653,16 @@ def _validate(s: Scenario) -> Scenario:
     if r.chunk_samples < 1:
         raise ConfigError("run.chunk_samples", f"must be >= 1, got {r.chunk_samples}")
     _choice("run.fit_method", r.fit_method, FIT_METHODS)
+    if r.fit_separation and r.fit_density:
+        raise ConfigError("run.fit_separation", "run.fit_separation (solve the separation for the period) and "
+                          "run.fit_density (solve the density for the period) exclude each other")
+    if r.epoch is not None:
+        from fidelity.epoch import parse_epoch
+
+        try:
+            parse_epoch(r.epoch)
+        except ValueError as exc:
+            raise ConfigError("run.epoch", str(exc)) from None
 
     ini = s.initial_state
     ext_a, ext_b = body_extent_m(primary), body_extent_m(secondary)

@@ -300,7 +300,9 @@ def _resolved(setup: Setup, model) -> dict:
         "order": sy.order,
         "model_options": dict(model.options),
         "integrator": dataclasses.asdict(sc.integrator),
-        "separation_m": sc.run.separation_m,
+        "separation_m": sc.run.separation_m if setup.separation_m is None else setup.separation_m,
+        "epoch_utc": sc.run.epoch,  # calendar time of t = 0 (run.epoch, fidelity.epoch), or None
+        "secondary_before_impact": None if setup.secondary_before is None else _body_dict(setup.secondary_before),
         "primary_period_s": sc.run.primary_period_h * 3600.0,
         "synchronous_rate_rad_s": setup.sync_rate,
         "density_fit": None if setup.density_fit is None else {

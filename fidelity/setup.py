@@ -55,6 +55,8 @@ __all__ = [
     "fit_density_stroboscopic",
     "model_uses_primary_figure",
     "build_setup",
+    "separation_for_period",
+    "delta_v_impact",
 ]
 
 
@@ -255,6 +257,31 @@ def closed_form_density(scenario: Scenario, period_s: float | None = None,
     return (2.0 * math.pi / P) ** 2 * r**3 / (scenario.system.G * vol * (1.0 + eps))
 
 
+def separation_for_period(G: float, primary, secondary, period_s: float,
+                          include_primary_figure: bool = False, r_min: float | None = None) -> float:
+    """Separation [m] whose synchronous period equals ``period_s`` [s] for the given bodies (note §E.3).
+
+    Solves ``synchronous_rate(G, A, B, r) = 2 pi / P`` (Kepler's third law with the figure terms
+    eps_B(r) + eps_A(r)) by Brent's method; the bodies' masses are fixed (the measured densities).
+    Exact for the sphere–ellipsoid model (circular synchronous equilibrium); first order in the
+    primary's figure for the hifi model, as its equilibrium (note §E.3). ``r_min`` [m]: the
+    smallest admissible separation (default: the bodies' extents, contact).
+    """
+    n = 2.0 * math.pi / float(period_s)
+    mu = G * (primary.mass + secondary.mass)
+    r_kepler = (mu / n**2) ** (1.0 / 3.0)
+    lo = max(float(r_min) if r_min is not None else 0.0, primary.max_extent + secondary.max_extent, 0.3 * r_kepler)
+    hi = 3.0 * r_kepler
+
+    def f(r: float) -> float:
+        return synchronous_rate(G, primary, secondary, r, include_primary_figure) - n
+
+    if not f(lo) > 0.0 > f(hi):
+        raise ConfigError("run.orbit_period_h", f"no separation in [{lo:.6g}, {hi:.6g}] m gives the synchronous "
+                          f"period {period_s / HOUR_S:.8g} h (the bodies would touch)")
+    return float(brentq(f, lo, hi, xtol=1e-9, rtol=4 * np.finfo(float).eps))
+
+
 def _quat_z(angle: float) -> np.ndarray:
     return np.array([math.cos(0.5 * angle), 0.0, 0.0, math.sin(0.5 * angle)])
 
@@ -404,6 +431,25 @@ def impact_delta_v(R_N, V_N, secondary_mass: float, beta: float, *, impactor_mas
                   formula=formula)
 
 
+def delta_v_impact(R_N, V_N, dv_rth) -> Impact:
+    """An impact given by its measured velocity change of the secondary (``impact.delta_v_rth_m_s``).
+
+    ``dv_rth`` [m/s] in the orbit frame of the state (``e_r = R/|R|``, ``e_h = unit(R x V)``,
+    ``e_t = e_h x e_r``, as :func:`impact_delta_v`); DART: along-track ``(0, -2.63e-3, 0)``
+    (Naidu et al. 2024) or ``(0, -2.70e-3, 0)`` (Cheng et al. 2023). The impactor itself is not
+    modelled: ``beta`` is None, ``u_N`` = 0, ``formula = "delta-v"``.
+    """
+    R = np.asarray(R_N, dtype=float)
+    V = np.asarray(V_N, dtype=float)
+    er = R / np.linalg.norm(R)
+    h = np.cross(R, V)
+    eh = h / np.linalg.norm(h)
+    et = np.cross(eh, er)
+    dv = np.asarray(dv_rth, dtype=float)
+    basis = np.column_stack([er, et, eh])
+    return Impact(dv_N=basis @ dv, dv_rth=dv.copy(), u_N=np.zeros(3), n_N=et, beta=None, formula="delta-v")
+
+
 def apply_impact(y: np.ndarray, impact: Impact) -> np.ndarray:
     """State after the impact: ``V += dv`` (R points A -> B, so the secondary's velocity change
     is the relative velocity change; the primary and both spins are unchanged, note §E.2)."""
@@ -455,7 +501,7 @@ class StroboscopicPeriod:
     mean: float
 
 
-def stroboscopic_period(t, R, V) -> StroboscopicPeriod:
+def stroboscopic_period(t, R, V, last_only: bool = False) -> StroboscopicPeriod:
     """Stroboscopic orbit period from dense samples (note §E.4).
 
     The inertial longitude of the secondary, ``lambda = atan2(R_y, R_x)`` (N frame x-y plane), is
@@ -469,6 +515,9 @@ def stroboscopic_period(t, R, V) -> StroboscopicPeriod:
         Sample times [s], strictly increasing; sample spacing must be well below half an orbit.
     R, V : array_like (n, 3)
         Relative position [m] and inertial relative velocity [m/s], N frame.
+    last_only : bool
+        Find only the last crossing t_K (the window mean ``(t_K - t_0)/K`` is the same; ``periods``
+        then holds that mean once) — K times cheaper, for many short windows.
     """
     t = np.asarray(t, dtype=float)
     R = np.asarray(R, dtype=float)
@@ -484,7 +533,7 @@ def stroboscopic_period(t, R, V) -> StroboscopicPeriod:
     if K < 1:
         raise ValueError("stroboscopic_period: the samples cover less than one revolution")
     times = [t[0]]
-    for k in range(1, K + 1):
+    for k in (range(K, K + 1) if last_only else range(1, K + 1)):
         target = lam[0] + sgn * 2.0 * math.pi * k
         g = sgn * (lam - target)
         j = int(np.argmax(g >= 0.0))  # first sample at/after the crossing
@@ -494,7 +543,8 @@ def stroboscopic_period(t, R, V) -> StroboscopicPeriod:
         tk = brentq(lambda s: float(spline(s)) - target, t[j - 1], t[j], xtol=1e-12, rtol=4 * np.finfo(float).eps)
         times.append(tk)
     ct = np.asarray(times)
-    return StroboscopicPeriod(crossing_times=ct, periods=np.diff(ct), mean=float((ct[-1] - ct[0]) / K))
+    mean = float((ct[-1] - ct[0]) / K)
+    return StroboscopicPeriod(crossing_times=ct, periods=np.array([mean]) if last_only else np.diff(ct), mean=mean)
 
 
 # --------------------------------------------------------------------------------------------
@@ -622,6 +672,11 @@ class Setup:
     primary_approximation : dict or None
         Set when the model replaced a non-spherical primary by its volume-equivalent sphere
         (:func:`primary_approximation`).
+    separation_m : float or None
+        Pre-impact separation used [m] (``run.separation_m``, or the solved one with
+        ``run.fit_separation``).
+    secondary_before : Body or None
+        The secondary before a reshaping impact (``impact.secondary_before_axis_ratios``).
     """
 
     scenario: Scenario
@@ -635,6 +690,8 @@ class Setup:
     density_fit: DensityFit | None = None
     impact: Impact | None = None
     primary_approximation: dict | None = None
+    separation_m: float | None = None
+    secondary_before: Any = None
 
 
 def build_setup(scenario: Scenario, model: str = "simple", *, model_options: dict | None = None,
@@ -675,8 +732,24 @@ def build_setup(scenario: Scenario, model: str = "simple", *, model_options: dic
         if system.tides.enabled or system.npa.enabled:
             raise ConfigError("integrator.method", "method 'lgvi' is for conservative runs only (note §D.10): "
                               "set dissipation.tides = false and dissipation.npa = false, or use 'dop853'")
-    w = synchronous_rate(system.G, system.primary, system.secondary, run.separation_m, fig)
-    y = equilibrium_state(system, run.separation_m, run.primary_period_h * HOUR_S, fig)
+    # The pre-impact equilibrium: with the secondary's pre-impact shape when the impact reshapes it
+    # (same mean radius and density: mass conserved), at the separation solved for the period when
+    # run.fit_separation (the measured masses and pre-impact period fix it, Kepler + figure terms).
+    eq_system, before = system, None
+    if scenario.impact.secondary_before_axis_ratios is not None:
+        import dataclasses as _dc
+
+        from mutual_potential import bodies as _bodies
+
+        ab, bc = scenario.impact.secondary_before_axis_ratios
+        before = _bodies.ellipsoid_from_ratios(ab, bc, scenario.secondary.mean_radius_m, rho_b)
+        eq_system = _dc.replace(system, secondary=before)
+    sep = run.separation_m
+    if run.fit_separation:
+        sep = separation_for_period(system.G, eq_system.primary, eq_system.secondary,
+                                    run.orbit_period_h * HOUR_S, fig)
+    w = synchronous_rate(eq_system.G, eq_system.primary, eq_system.secondary, sep, fig)
+    y = equilibrium_state(eq_system, sep, run.primary_period_h * HOUR_S, fig)
     y = _apply_initial_overrides(scenario, y, system)
     if not np.all(np.isfinite(y)):
         raise ConfigError("initial_state", "initial state is not finite")
@@ -689,7 +762,11 @@ def build_setup(scenario: Scenario, model: str = "simple", *, model_options: dic
     y_pre = y.copy()
     impact = None
     im = scenario.impact
-    if im.beta is not None:
+    if im.delta_v_rth_m_s is not None:
+        from mutual_potential.state import V
+        impact = delta_v_impact(y[R], y[V], im.delta_v_rth_m_s)
+        y = apply_impact(y, impact)
+    elif im.beta is not None:
         from mutual_potential.state import V
         impact = impact_delta_v(y[R], y[V], system.secondary.mass, im.beta,
                                 impactor_mass=im.impactor_mass_kg, impactor_speed=im.impactor_speed_m_s,
@@ -698,5 +775,6 @@ def build_setup(scenario: Scenario, model: str = "simple", *, model_options: dic
         y = apply_impact(y, impact)
     setup = Setup(scenario=scenario, model_name=model, system=system, y0=y, y_pre_impact=y_pre, sync_rate=w,
                   density_primary=rho_a, density_secondary=rho_b, density_fit=fit, impact=impact,
-                  primary_approximation=primary_approximation(scenario, model, rho_a))
+                  primary_approximation=primary_approximation(scenario, model, rho_a),
+                  separation_m=sep, secondary_before=before)
     return setup, mdl

@@ -56,6 +56,8 @@ STUDIES = {
     "qk": ("qk", "Q/k of primary and secondary in 1e4..1e6 (Meyer+23 §8)"),
     "shape-grid": ("shape_grid", "5-yr maps over a/b x b/c (Meyer+23 §6, Fig. 1)"),
     "byorp": ("byorp", "B vs Q_A/k_A in BYORP-tide equilibrium (Meyer+23 §7)"),
+    "hera-forecast": ("hera_forecast", "post-DART Monte Carlo to Hera's arrival and survey (Meyer+23 §1, §6)"),
+    "hera-constraint": ("hera_constraint", "posterior over Q_B/k_B from Hera observations; detectability"),
 }
 
 
@@ -102,14 +104,26 @@ def register(subparsers) -> None:
     p.add_argument("--cadence", type=float, help="output cadence in seconds (default: the scenario's 600 s)")
     p.add_argument("--retry-failed", action="store_true", help="recompute points stored as failed")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    g = p.add_argument_group("hera-forecast / hera-constraint")
+    g.add_argument("--members", type=int, help="hera-forecast: Monte Carlo members (default 256)")
+    g.add_argument("--seed", type=int, help="hera-forecast: random seed of the ensemble (default 2022)")
+    g.add_argument("--arrival", help="hera-forecast: arrival epoch, ISO 8601 UTC (default Hera's planned 2026-11-15)")
+    g.add_argument("--survey-days", type=float, help="hera-forecast: survey window after arrival [days] (default 182.6)")
+    g.add_argument("--primary", choices=("oblate", "radar"),
+                   help="hera-forecast: Didymos shape of the members (default oblate, see README 'After DART')")
+    g.add_argument("--observations", help="hera-constraint: observations file (.toml or .csv)")
+    g.add_argument("--forecast", help="hera-constraint: directory of a hera-forecast study (default OUT/hera-forecast)")
     p.set_defaults(func=_cmd_study)
 
 
 def options_from_args(args) -> StudyOptions:
     overrides = dict(parse_override(item) for item in args.overrides)
+    extra = {k: getattr(args, k, None) for k in ("members", "seed", "arrival", "survey_days", "primary",
+                                                 "observations", "forecast")}
     return StudyOptions(out=Path(args.out), years=args.years, model=args.model, order=args.order,
                         workers=args.workers, scheduler=args.scheduler, grid=args.grid, overrides=overrides,
-                        cadence_s=args.cadence, progress=not args.quiet, retry_failed=args.retry_failed)
+                        cadence_s=args.cadence, progress=not args.quiet, retry_failed=args.retry_failed,
+                        extra={k: v for k, v in extra.items() if v is not None})
 
 
 def _cmd_study(args) -> int:

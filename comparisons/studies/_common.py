@@ -97,6 +97,9 @@ class StudyOptions:
         Progress line on stderr.
     retry_failed : bool
         Recompute sweep points stored as failed.
+    extra : dict
+        Study-specific options (hera-forecast: members, seed, arrival, survey_days, primary;
+        hera-constraint: observations, forecast).
     """
 
     out: Path = Path("studies")
@@ -110,6 +113,7 @@ class StudyOptions:
     cadence_s: float | None = None
     progress: bool = True
     retry_failed: bool = False
+    extra: Mapping[str, Any] = field(default_factory=dict)
 
     def study_dir(self, name: str) -> Path:
         d = Path(self.out) / name
@@ -358,7 +362,8 @@ def system_summary(setup) -> dict:
             "semiaxes_B_m": list(B.semiaxes) if B.semiaxes is not None else None,
             "qk_primary": sy.tides.qk_primary, "qk_secondary": sy.tides.qk_secondary,
             "tides_on": sy.tides.enabled, "npa_on": sy.npa.enabled, "primary_kind": A.kind,
-            "order": sy.order, "separation_m": setup.scenario.run.separation_m}
+            "order": sy.order, "separation_m": (setup.scenario.run.separation_m if setup.separation_m is None
+                                            else setup.separation_m)}
 
 
 def series_point(point: dict) -> dict:
