@@ -17,8 +17,11 @@ Scheme (documented; no sampling library needed — the forecast already *is* a s
 4. Posterior density of x = log10 Q_B/k_B on a grid: the weighted Gaussian kernel density of the x_i
    with bandwidth h (default :data:`KDE_H` = 0.1 dex), reflected at the prior's edges; credible
    intervals are equal-tailed, from its cumulative. Nuisance inputs: weighted quantiles.
-5. The effective sample size ESS = (Σw)²/Σw² is reported; below :data:`MIN_ESS` the posterior rests
-   on too few members (the ensemble is too small for that precision) and the summary says so.
+5. Ensemble resolution: the effective sample size ESS = (Σw)²/Σw² must reach :data:`MIN_ESS`; when
+   the stated errors are finer than the ensemble resolves (few members within σ of the data), the
+   errors are inflated by the smallest λ = 1.25^j that restores it (an adaptive ABC tolerance). The
+   posterior is then conservative (wider, never narrower than the data justify); λ is reported, and a
+   detectability result at λ > 1 means "at least this well with a larger ensemble".
 
 Calibration (tests/test_hera_constraint.py): injections drawn from the prior, observed with noise and
 inverted with the same :func:`posterior` must have their true x inside the p-credible interval at rate p
@@ -186,8 +189,9 @@ def data_from_observations(obs: list[Observation]) -> Data:
     return d
 
 
-def log_likelihood(pred: dict, data: Data) -> np.ndarray:
-    """ln L_i of every member: Gaussian terms of the measured values plus the roll/pitch bounds.
+def log_likelihood(pred: dict, data: Data, scale: float = 1.0) -> np.ndarray:
+    """ln L_i of every member: Gaussian terms of the measured values (errors ``scale`` × σ) plus the
+    roll/pitch bounds.
 
     ``pred[kind]``: (M, K) predictions at the K observation epochs. Members whose prediction is NaN for
     a measured quantity (e.g. no period in a bin) get ln L = -inf.
@@ -196,7 +200,7 @@ def log_likelihood(pred: dict, data: Data) -> np.ndarray:
     ll = np.zeros(M)
     for kind, v in data.values.items():
         P = pred[kind][:, data.slots[kind]]
-        s = data.sigmas[kind]
+        s = data.sigmas[kind] * scale
         r = (P - v[None, :]) / s[None, :]
         ll += -0.5 * np.sum(r * r, axis=1)
     if data.bounds.size:
@@ -214,24 +218,54 @@ def _weights(ll: np.ndarray) -> np.ndarray:
     return w / w.sum()
 
 
-def posterior(x: np.ndarray, ll: np.ndarray, grid: np.ndarray = GRID, h: float = KDE_H,
-              bounds=(1.0, 6.0), levels=LEVELS) -> dict:
-    """Posterior of x (= log10 Q_B/k_B) from prior draws ``x`` and their log-likelihoods ``ll``.
+def _ess(w: np.ndarray) -> float:
+    return float(1.0 / np.sum(w * w)) if w.sum() > 0 else 0.0
 
-    Weighted Gaussian kernel density (bandwidth ``h``, reflected at the prior ``bounds``) on ``grid``;
-    equal-tailed credible intervals at ``levels``; ESS. Returns a dict with ``density``, ``cdf``,
-    ``median``, ``intervals`` {level: (lo, hi)}, ``ess``, ``weights``.
+
+def kde_reflected(x: np.ndarray, w: np.ndarray, grid: np.ndarray, h: float) -> np.ndarray:
+    """Weighted Gaussian kernel density of ``x`` (weights ``w``, bandwidth ``h``) on the uniform
+    ``grid``, reflected at the grid's ends (which must be the prior's bounds). Linear binning onto the
+    grid (spacing <= h/10: binning error < 1 % of the kernel width) and one convolution."""
+    dg = float(grid[1] - grid[0])
+    n = grid.size
+    pad = int(math.ceil(5 * h / dg))
+    ext = np.zeros(n + 2 * pad)
+    u = (np.clip(x, grid[0], grid[-1]) - grid[0]) / dg + pad
+    i0 = np.floor(u).astype(int)
+    f = u - i0
+    np.add.at(ext, i0, w * (1 - f))
+    np.add.at(ext, np.minimum(i0 + 1, ext.size - 1), w * f)
+    k = np.exp(-0.5 * (np.arange(-pad, pad + 1) * dg / h) ** 2)
+    conv = np.convolve(ext, k, mode="same")
+    dens = conv[pad:pad + n].copy()
+    # mass that spilled beyond an end comes back mirrored (reflection at the prior's bounds)
+    # (density at lo + m dg, m >= 0, gains the unreflected density at lo - m dg; the same at hi)
+    m = np.arange(0, min(pad, n - 1) + 1)
+    dens[m] += conv[pad - m]
+    dens[n - 1 - m] += conv[pad + n - 1 + m]
+    area = np.trapezoid(dens, grid)
+    return dens / area if area > 0 else dens
+
+
+def posterior(x: np.ndarray, pred: dict, data: Data, grid: np.ndarray = GRID, h: float = KDE_H,
+              levels=LEVELS, min_ess: float = MIN_ESS) -> dict:
+    """Posterior of x (= log10 Q_B/k_B) from prior draws ``x`` with predictions ``pred`` and data.
+
+    Importance weights w_i ∝ L_i; when the ensemble is too sparse for the stated precision (ESS <
+    ``min_ess``) the errors are inflated by the smallest factor λ = 1.25^j that restores the ESS (an
+    adaptive ABC tolerance: the posterior becomes conservative, never over-confident; λ is reported).
+    Density: :func:`kde_reflected` on ``grid`` (= the prior's range); equal-tailed credible intervals at
+    ``levels``. Returns ``density``, ``cdf``, ``median``, ``intervals`` {level: (lo, hi)}, ``ess``,
+    ``inflation`` (λ), ``weights``.
     """
     x = np.asarray(x, float)
-    w = _weights(np.asarray(ll, float))
-    ess = float(1.0 / np.sum(w * w)) if w.sum() > 0 else 0.0
-    lo, hi = bounds
-    dens = np.zeros_like(grid)
-    if ess > 0:
-        for xi_ref in (x, 2 * lo - x, 2 * hi - x):  # reflection keeps the mass inside the prior
-            z = (grid[:, None] - xi_ref[None, :]) / h
-            dens += np.exp(-0.5 * z * z) @ w
-        dens /= np.trapezoid(dens, grid)
+    lam = 1.0
+    w = _weights(log_likelihood(pred, data, lam))
+    while _ess(w) < min(min_ess, 0.5 * x.size) and lam < 1e4 and w.sum() > 0:
+        lam *= 1.25
+        w = _weights(log_likelihood(pred, data, lam))
+    ess = _ess(w)
+    dens = kde_reflected(x, w, grid, h) if ess > 0 else np.zeros_like(grid)
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(grid))])
     if cdf[-1] > 0:
         cdf /= cdf[-1]
@@ -241,7 +275,7 @@ def posterior(x: np.ndarray, ll: np.ndarray, grid: np.ndarray = GRID, h: float =
 
     ints = {lv: (q(0.5 - lv / 2), q(0.5 + lv / 2)) for lv in levels}
     return {"grid": grid, "density": dens, "cdf": cdf, "median": q(0.5), "intervals": ints, "ess": ess,
-            "weights": w}
+            "inflation": lam, "weights": w}
 
 
 def weighted_quantiles(v, w, qs=(0.16, 0.5, 0.84)):
@@ -328,8 +362,7 @@ def detectability(x, pred_by_len: dict, rng, sigmas=SIGMAS_DEG, targets=TARGETS,
                                  sigmas={"libration_deg": np.full(lib.shape[1], s)},
                                  slots={"libration_deg": np.arange(lib.shape[1])},
                                  bounds=np.full(lib.shape[1], tumble_deg), bound_slots=np.arange(lib.shape[1]))
-                        ll = log_likelihood({kk: v[keep] for kk, v in pred.items()}, d)
-                        po = posterior(x[keep], ll)
+                        po = posterior(x[keep], {kk: v[keep] for kk, v in pred.items()}, d)
                         a, b = po["intervals"][level]
                         n += 1
                         hits += int(a > k - 1 and b < k + 1) if po["ess"] > 0 else 0
@@ -352,7 +385,7 @@ def loo_calibration(x, pred, rng, sigma_deg: float = 1.0, levels=(0.68, 0.9), tu
                  sigmas={"libration_deg": np.full(lib.shape[1], sigma_deg)},
                  slots={"libration_deg": np.arange(lib.shape[1])},
                  bounds=np.full(lib.shape[1], tumble_deg), bound_slots=np.arange(lib.shape[1]))
-        po = posterior(x[keep], log_likelihood({k: v[keep] for k, v in pred.items()}, d))
+        po = posterior(x[keep], {k: v[keep] for k, v in pred.items()}, d)
         for lv in levels:
             a, b = po["intervals"][lv]
             cover[lv] += int(a <= x[j] <= b)
@@ -450,7 +483,7 @@ def run(opts: StudyOptions) -> dict:
     x = np.log10([p["qk_B"] for p in params])
     pred = predictions(recs, times)
     data = data_from_observations(obs)
-    po = posterior(x, log_likelihood(pred, data))
+    po = posterior(x, pred, data)
     w = po["weights"]
     nuis = {}
     for k in NUISANCE:
