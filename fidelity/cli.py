@@ -153,6 +153,8 @@ def _print_summary(res) -> None:
         lines.append(f"final         : a = {f['a_m']:.6f} m, e = {f['e']:.6f}, "
                      f"libration amplitude = {rad_to_deg(f['libration_amplitude_rad']):.4f} deg "
                      f"(max over the last {f['libration_window_s'] / YEAR_S:.3g} yr)")
+    if s["run"].get("epoch_utc"):
+        lines.append(f"calendar      : {s['run']['epoch_utc']} (t = 0) to {s['run']['end_utc']} (UTC)")
     if res.out_dir is not None:
         lines.append(f"files         : {s['files']['timeseries']}")
         lines.append(f"                {s['files']['summary']}")

@@ -269,6 +269,15 @@ def _body_dict(b) -> dict:
             "mesh": getattr(b.polyhedron, "source", None) if b.polyhedron is not None else None}
 
 
+def _utc_of(epoch: str | None, t_s: float) -> str | None:
+    """ISO UTC time of ``t_s`` after ``run.epoch`` (None without an epoch; fidelity.epoch)."""
+    if epoch is None:
+        return None
+    from fidelity.epoch import to_iso
+
+    return to_iso(epoch, t_s)
+
+
 def _state_dict(y) -> dict:
     from mutual_potential.state import SLICES
 
@@ -655,7 +664,8 @@ def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: i
         "run": {"duration_s": float(ts[-1]), "output_cadence_s": sc.run.output_cadence_s,
                 "n_samples_planned": int(ts.size), "n_samples": int(table["t_s"].size),
                 "chunk_samples": sc.run.chunk_samples, "n_chunks": n_chunks, "chunks_done": int(chunks_done),
-                "integration_time_s": float(state.t), "wall_time_s": wall},
+                "integration_time_s": float(state.t), "wall_time_s": wall,
+                "epoch_utc": sc.run.epoch, "end_utc": _utc_of(sc.run.epoch, float(state.t))},
         "counters": {"nfev": int(state.nfev), "naccept": int(state.naccept), "nreject": int(state.nreject)},
         "conservation": conservation,
         "final": _final_metrics(table),

@@ -165,7 +165,8 @@ def test_fidelity_run_records_the_epoch(tmp_path, capsys):
                "--quiet"])
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
-    assert s["resolved"]["epoch_utc"] == "2022-09-26T23:14:00Z"
+    assert s["resolved"]["epoch_utc"] == "2022-09-26T23:14:00Z" == s["run"]["epoch_utc"]
+    assert s["run"]["end_utc"] == "2022-09-27T23:14:00Z"
     assert 1100.0 < s["resolved"]["separation_m"] < 1300.0
     assert s["resolved"]["impact"]["formula"] == "delta-v"
     assert s["resolved"]["secondary_before_impact"]["kind"] == "ellipsoid"

@@ -58,6 +58,7 @@ STUDIES = {
     "byorp": ("byorp", "B vs Q_A/k_A in BYORP-tide equilibrium (Meyer+23 §7)"),
     "hera-forecast": ("hera_forecast", "post-DART Monte Carlo to Hera's arrival and survey (Meyer+23 §1, §6)"),
     "hera-constraint": ("hera_constraint", "posterior over Q_B/k_B from Hera observations; detectability"),
+    "hera-crosscheck": ("hera_crosscheck", "forecast members rerun in simple and hifi (fidelity compare)"),
 }
 
 
@@ -112,7 +113,8 @@ def register(subparsers) -> None:
     g.add_argument("--primary", choices=("oblate", "radar"),
                    help="hera-forecast: Didymos shape of the members (default oblate, see README 'After DART')")
     g.add_argument("--observations", help="hera-constraint: observations file (.toml or .csv)")
-    g.add_argument("--forecast", help="hera-constraint: directory of a hera-forecast study (default OUT/hera-forecast)")
+    g.add_argument("--forecast", help="hera-constraint, hera-crosscheck: directory of a hera-forecast study "
+                                      "(default OUT/hera-forecast)")
     p.set_defaults(func=_cmd_study)
 
 

@@ -331,43 +331,82 @@ def predictions(recs: list[dict], times_s: list[float]) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
-SIGMAS_DEG = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0)
+SIGMAS_DEG = (0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0)
 SURVEY_LENGTHS_D = (0.0, 30.0, 91.0, 182.0)
 TARGETS = (2, 3, 4, 5)
 
 
-def detectability(x, pred_by_len: dict, rng, sigmas=SIGMAS_DEG, targets=TARGETS, near: float = 0.25,
-                  repeats: int = 4, level: float = 0.9, tumble_deg: float = 10.0) -> dict:
-    """Fraction of injections from members with |x_j − k| < ``near`` whose ``level`` credible interval
-    excludes both neighbours k ± 1 (they are told apart), per σ and survey length.
+#: Amplitude at arrival below which a member counts as damped [deg]: its relative amplitude change
+#: is undefined (0/0), and a measured, clearly non-zero amplitude excludes it anyway.
+RATE_MIN_AMP_DEG = 0.5
 
-    Injection j (leave-one-out): libration amplitude observed with noise σ at arrival and, for a survey
-    length L > 0, again at arrival + L (with a roll/pitch bound of ``tumble_deg`` at both: Hera sees
-    whether Dimorphos tumbles); planar injected members only.
+
+def _rate(A1, A2):
+    """Relative amplitude change over the survey, (A(arrival) − A(arrival + L)) / A(arrival)."""
+    A1 = np.asarray(A1, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(A1 > RATE_MIN_AMP_DEG, (A1 - np.asarray(A2, float)) / A1, np.nan)
+
+
+#: Bayes factor for "told apart" (Jeffreys' "strong evidence").
+BF_STRONG = 10.0
+
+
+def detectability(x, pred_by_len: dict, rng, sigmas=SIGMAS_DEG, targets=TARGETS, near: float = 0.25,
+                  repeats: int = 4, tumble_deg: float = 10.0) -> dict:
+    """Fraction of injections from members with |x_j − k| < ``near`` for which the data tell
+    Q_B/k_B = 10^k from both 10^(k−1) and 10^(k+1): Bayes factors p(k)/p(k∓1) >= :data:`BF_STRONG`
+    (with the flat prior in x, the ratio of posterior densities is the ratio of marginal likelihoods),
+    per σ and survey length L (leave-one-out: the injected member is removed from the ensemble). Also
+    the median width of the 68 % credible interval [dex].
+
+    Observable: L = 0 — the libration amplitude at arrival, error σ; L > 0 — the relative amplitude
+    change over the survey, c = (A_1 − A_2)/A_1 from two amplitudes each with error σ
+    (σ_c = σ sqrt(1/A_1² + A_2²/A_1⁴)): a damping rate, nearly free of the initial amplitude that the
+    nuisance inputs set, and one-dimensional, so the 256-member ensemble resolves it (the joint
+    two-amplitude likelihood needs far more members at small σ). Both with a roll/pitch bound of
+    ``tumble_deg`` (Hera sees whether Dimorphos tumbles); planar injected members only, and for L > 0
+    members librating at arrival (A_1 > :data:`RATE_MIN_AMP_DEG`).
     """
     out = {}
     for L, pred in pred_by_len.items():
         lib = pred["libration_deg"]
         rp = pred["rollpitch_deg"]
         planar = np.all(rp <= tumble_deg, axis=1) & np.all(np.isfinite(lib), axis=1)
+        if L == 0:
+            P = {"obs": lib[:, :1], "rollpitch_deg": rp}
+        else:
+            P = {"obs": _rate(lib[:, 0], lib[:, 1])[:, None], "rollpitch_deg": rp}
+            planar &= lib[:, 0] > RATE_MIN_AMP_DEG
         for k in targets:
             js = np.flatnonzero((np.abs(x - k) < near) & planar)
             for s in sigmas:
-                hits, n = 0, 0
+                hits, n, widths = 0, 0, []
                 for j in js:
                     keep = np.ones(x.size, bool)
                     keep[j] = False
                     for _ in range(repeats):
-                        d = Data(values={"libration_deg": lib[j] + rng.normal(0, s, lib.shape[1])},
-                                 sigmas={"libration_deg": np.full(lib.shape[1], s)},
-                                 slots={"libration_deg": np.arange(lib.shape[1])},
-                                 bounds=np.full(lib.shape[1], tumble_deg), bound_slots=np.arange(lib.shape[1]))
-                        po = posterior(x[keep], {kk: v[keep] for kk, v in pred.items()}, d)
-                        a, b = po["intervals"][level]
+                        a_obs = lib[j] + rng.normal(0, s, lib.shape[1])
+                        if L == 0:
+                            v, sig = a_obs[:1], np.array([s])
+                        else:
+                            A1, A2 = max(a_obs[0], 1e-9), a_obs[1]
+                            v = np.array([(A1 - A2) / A1])
+                            sig = np.array([s * math.sqrt(1 / A1**2 + A2**2 / A1**4)])
+                        d = Data(values={"obs": v}, sigmas={"obs": sig}, slots={"obs": np.array([0])},
+                                 bounds=np.full(rp.shape[1], tumble_deg), bound_slots=np.arange(rp.shape[1]))
+                        po = posterior(x[keep], {kk: vv[keep] for kk, vv in P.items()}, d)
                         n += 1
-                        hits += int(a > k - 1 and b < k + 1) if po["ess"] > 0 else 0
+                        if po["ess"] <= 0:
+                            continue
+                        dk = [float(np.interp(g, po["grid"], po["density"])) for g in (k - 1, k, k + 1)]
+                        tiny = 1e-300
+                        hits += int(dk[1] >= BF_STRONG * max(dk[0], tiny) and dk[1] >= BF_STRONG * max(dk[2], tiny))
+                        a, b = po["intervals"][0.68]
+                        widths.append(b - a)
                 out[f"L{L:g}_k{k}_s{s:g}"] = {"L_days": L, "k": k, "sigma_deg": s, "n": n,
-                                              "fraction": hits / n if n else math.nan}
+                                              "fraction": hits / n if n else math.nan,
+                                              "width68_median_dex": float(np.median(widths)) if widths else math.nan}
     return out
 
 
@@ -440,14 +479,14 @@ def plot_detectability(det: dict, d: Path) -> str:
             if not pts:
                 continue
             s, f, n = zip(*pts)
-            lab = "arrival only" if L == 0 else f"arrival + {L:g} d"
+            lab = "amplitude at arrival" if L == 0 else f"amplitude change over {L:g} d"
             ax.plot(s, f, marker="o", color=f"C{i}", label=f"{lab} (n={n[0]})")
         ax.axhline(0.9, color="k", lw=0.6, ls=":")
         ax.set_xscale("log")
         ax.set_xlabel("libration amplitude error σ [deg]")
-        ax.set_title(f"Q_B/k_B = 10^{k} vs 10^{k - 1} and 10^{k + 1}", fontsize=9)
+        ax.set_title(f"Q_B/k_B = 10^{k}", fontsize=9)
         ax.grid(alpha=0.3, which="both")
-    axes[0].set_ylabel("fraction told apart\n(90 % interval excludes neighbours)")
+    axes[0].set_ylabel("fraction told apart from 10^(k±1)\n(Bayes factors >= 10)")
     axes[0].legend(fontsize=7)
     fig.suptitle("Detectability of Q_B/k_B with Hera: precision and survey length needed", fontsize=10)
     fig.tight_layout()
@@ -532,7 +571,8 @@ ESS {po['ess']:.1f}{'' if po['ess'] >= MIN_ESS else f' (< {MIN_ESS:g}: too few m
 Kernel bandwidth {KDE_H} dex. Nuisance (16/50/84 %): log10 Q_A/k_A {', '.join(fmt(v, '.2f') for v in nuis['log10_qk_A'])}.
 
 Detectability: largest libration-amplitude error σ [deg] (of {', '.join(str(s) for s in SIGMAS_DEG)}) at which ≥ 90 % of
-injections tell Q_B/k_B = 10^k from 10^(k±1) (90 % credible interval excludes both):
+injections tell Q_B/k_B = 10^k from both 10^(k±1) (Bayes factors >= 10; observable: the amplitude at arrival,
+or its relative change over a survey of L days):
 
 | Q_B/k_B | arrival only | + 30 d | + 91 d | + 182 d |
 |---|---|---|---|---|

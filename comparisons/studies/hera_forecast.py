@@ -85,6 +85,9 @@ MEASURED = {"P_pre_h": 11.921473, "dP_min": -33.25, "dP_min_sigma": 0.025, "dP_i
 #: energy control; over 4.6 yr the observables (libration amplitude to 0.01 deg, period to 0.1 s) are
 #: converged at 1e-10 (checked against 3e-13 on members of each kind, README "After DART"), at ~half the steps.
 FORECAST_RTOL = 1e-10
+#: Excess energies below this [J] are the numerical floor of a fully damped member (E_exc of a
+#: 20-deg libration is ~1e5 J); their relative change is not plotted.
+EXCESS_FLOOR_J = 1.0
 BIN_COLUMNS = ("lib_max", "roll_max", "pitch_max", "e_mean", "e_max", "excess_mean", "period_s")
 
 
@@ -454,10 +457,11 @@ def plot_distributions(rows, d: Path, arrival: str) -> str:
             if not v.size:
                 continue
             bins = np.logspace(np.log10(v.min()), np.log10(v.max()) + 1e-9, 25) if logx else 25
-            ax.hist(v, bins=bins, color=c, alpha=0.6, density=True, label=f"{name} ({v.size})")
+            ax.hist(v, bins=bins, color=c, alpha=0.6, label=f"{name} ({v.size})")
         if logx:
             ax.set_xscale("log")
         ax.set_xlabel(lab)
+        ax.set_ylabel("members")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     if any(k == "rollpitch_arrival_deg" for k, _, _ in specs):
@@ -481,7 +485,7 @@ def plot_distributions(rows, d: Path, arrival: str) -> str:
 def plot_survey_change(rows, d: Path, survey_days: float) -> str:
     """Change during the survey window vs Q_B/k_B: libration amplitude, e, period, excess energy."""
     plt = pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True, constrained_layout=True)
     diss = [r for r in rows if not r["control"] and not r["tumbling_arrival"]]
     ctrl = [r for r in rows if r["control"] and not r["tumbling_arrival"]]
     x = np.log10([r["qk_B"] for r in diss])
@@ -489,10 +493,13 @@ def plot_survey_change(rows, d: Path, survey_days: float) -> str:
              (lambda r: r["e_end"] - r["e_arrival"], "Δ e"),
              (lambda r: (r["P_end_h"] - r["P_arrival_h"]) * 3600.0, "Δ period [s]"),
              (lambda r: (r["excess_end_J"] - r["excess_arrival_J"]) / r["excess_arrival_J"]
-              if r["excess_arrival_J"] > 0 else math.nan, "relative Δ excess energy")]
+              if r["excess_arrival_J"] > EXCESS_FLOOR_J else math.nan,
+              f"relative Δ E_exc (E_exc > {EXCESS_FLOOR_J:g} J)")]
+    qa = np.log10([r["qk_A"] for r in diss])
     for ax, (f, lab) in zip(axes.ravel(), specs):
         y = np.array([f(r) for r in diss], float)
-        ax.scatter(10 ** x, y, s=7, color="C0", alpha=0.6, label="with dissipation")
+        sc = ax.scatter(10 ** x, y, s=8, c=qa, cmap="viridis", vmin=1, vmax=6, alpha=0.8,
+                        label="with dissipation (colour: log10 Q_A/k_A)")
         mid, med, p16, p84, _, _ = _binned_bands(x, y, np.linspace(1, 6, 11))
         if mid.size:
             ax.fill_between(10 ** mid, p16, p84, color="C0", alpha=0.3)
@@ -507,11 +514,11 @@ def plot_survey_change(rows, d: Path, survey_days: float) -> str:
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3, which="both")
     axes[0, 0].legend(fontsize=7)
+    fig.colorbar(sc, ax=axes[:, 1], label="log10 Q_A/k_A", shrink=0.8)
     for ax in axes[1]:
         ax.set_xlabel("Q_B / k_B")
     fig.suptitle(f"Change during the {survey_days:g}-day survey (end − arrival, 14-day windows), planar members",
                  fontsize=10)
-    fig.tight_layout()
     p = d / "hera_survey_change.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -536,8 +543,9 @@ def plot_timeline(rows, d: Path, epoch: str, t_arr: float, t_end: float) -> str:
         if len(sel) < 3:
             continue
         edges = np.asarray(sel[0]["bins"]["edges_s"])
-        mids = 0.5 * (edges[:-1] + edges[1:])
-        Y = np.array([np.degrees(np.asarray(r["bins"]["lib_max"], float)) for r in sel])
+        full = np.diff(edges) > 0.5 * BIN_DAYS * DAY_S  # a short first/last bin has a biased max
+        mids = (0.5 * (edges[:-1] + edges[1:]))[full]
+        Y = np.array([np.degrees(np.asarray(r["bins"]["lib_max"], float))[full] for r in sel])
         med = np.nanmedian(Y, axis=0)
         lo_, hi_ = np.nanpercentile(Y, [16, 84], axis=0)
         yrs = np.array([decimal_year(to_utc(e0, t)) for t in mids])
@@ -546,12 +554,12 @@ def plot_timeline(rows, d: Path, epoch: str, t_arr: float, t_end: float) -> str:
         ax.plot(yrs, med, color=c, lw=1.5, ls="--" if lo is None else "-", label=f"{lab} ({len(sel)})")
     for t, lab in ((t_arr, "arrival"), (t_end, "survey end")):
         ax.axvline(decimal_year(to_utc(e0, t)), color="k", lw=0.8, ls=":")
-        ax.text(decimal_year(to_utc(e0, t)), ax.get_ylim()[1] * 0.97, " " + lab, fontsize=7, va="top")
+        ax.text(decimal_year(to_utc(e0, t)), 0.5, lab + " ", fontsize=7, va="bottom", ha="right", rotation=90)
     ax.set_xlabel("year (UTC; t = 0 at DART's impact 2022-09-26)")
     ax.set_ylabel("libration envelope, max per 7-day bin [deg]")
     ax.set_title("Dimorphos libration from DART to Hera (planar members; median and 16–84 %)", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13))
     fig.tight_layout()
     p = d / "hera_libration_timeline.png"
     fig.savefig(p, dpi=120)
