@@ -471,24 +471,31 @@ def plot_posterior(po: dict, x, params, d: Path, obs_name: str) -> str:
 
 
 def plot_detectability(det: dict, d: Path) -> str:
+    """Top: fraction of injections told apart from 10^(k±1); bottom: median 68 % interval width."""
     plt = pyplot()
-    fig, axes = plt.subplots(1, len(TARGETS), figsize=(13, 3.8), sharey=True)
-    for ax, k in zip(axes, TARGETS):
+    fig, axes = plt.subplots(2, len(TARGETS), figsize=(13, 6.5), sharey="row", sharex=True)
+    for c, k in enumerate(TARGETS):
         for i, L in enumerate(SURVEY_LENGTHS_D):
-            pts = sorted((v["sigma_deg"], v["fraction"], v["n"]) for v in det.values() if v["k"] == k and v["L_days"] == L)
+            pts = sorted((v["sigma_deg"], v["fraction"], v["width68_median_dex"], v["n"]) for v in det.values()
+                         if v["k"] == k and v["L_days"] == L and v["n"] > 0)
             if not pts:
                 continue
-            s, f, n = zip(*pts)
+            s, f, wd, n = zip(*pts)
             lab = "amplitude at arrival" if L == 0 else f"amplitude change over {L:g} d"
-            ax.plot(s, f, marker="o", color=f"C{i}", label=f"{lab} (n={n[0]})")
-        ax.axhline(0.9, color="k", lw=0.6, ls=":")
-        ax.set_xscale("log")
-        ax.set_xlabel("libration amplitude error σ [deg]")
-        ax.set_title(f"Q_B/k_B = 10^{k}", fontsize=9)
-        ax.grid(alpha=0.3, which="both")
-    axes[0].set_ylabel("fraction told apart from 10^(k±1)\n(Bayes factors >= 10)")
-    axes[0].legend(fontsize=7)
-    fig.suptitle("Detectability of Q_B/k_B with Hera: precision and survey length needed", fontsize=10)
+            axes[0, c].plot(s, f, marker="o", color=f"C{i}", label=f"{lab} (n={n[0]})")
+            axes[1, c].plot(s, wd, marker="o", color=f"C{i}")
+        axes[0, c].axhline(0.9, color="k", lw=0.6, ls=":")
+        axes[1, c].axhline(1.0, color="k", lw=0.6, ls=":")
+        axes[0, c].set_title(f"Q_B/k_B = 10^{k}", fontsize=9)
+        axes[1, c].set_xlabel("libration amplitude error σ [deg]")
+        if axes[0, c].get_lines():
+            axes[0, c].legend(fontsize=6)
+        for r in (0, 1):
+            axes[r, c].set_xscale("log")
+            axes[r, c].grid(alpha=0.3, which="both")
+    axes[0, 0].set_ylabel("fraction told apart from 10^(k±1)\n(Bayes factors >= 10)")
+    axes[1, 0].set_ylabel("median width of the 68 %\ncredible interval [dex]")
+    fig.suptitle("Detectability of Q_B/k_B with Hera (256-member forecast, leave-one-out injections)", fontsize=10)
     fig.tight_layout()
     p = d / "hera_detectability.png"
     fig.savefig(p, dpi=120)

@@ -559,8 +559,9 @@ def plot_timeline(rows, d: Path, epoch: str, t_arr: float, t_end: float) -> str:
     ax.set_ylabel("libration envelope, max per 7-day bin [deg]")
     ax.set_title("Dimorphos libration from DART to Hera (planar members; median and 16–84 %)", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13))
-    fig.tight_layout()
+    if ax.get_lines():
+        ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13))
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.22)
     p = d / "hera_libration_timeline.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -632,6 +633,7 @@ def run(opts: StudyOptions) -> dict:
         "early_e_median_16_84": _pct(e_early, [50, 16, 84]),
         "measured": MEASURED,
         "member_wall_s_median": _pct([r["wall_s"] for r in rows], [50])[0],
+        "member_wall_s_total": float(sum(r["wall_s"] for r in rows)),
         "study_wall_s": time.monotonic() - t0,
         "members_table": [{k: v for k, v in r.items() if k != "bins"} for r in rows],
     }
@@ -650,7 +652,8 @@ def run(opts: StudyOptions) -> dict:
 Scenario `{SCENARIO}` (measured post-DART values), primary `{primary}`, simple model; impact {epoch},
 arrival {arrival_iso}, survey {survey:g} days; {n} members + {summary['control_members']} without
 dissipation (seed {seed}); {len(rows)} done, {sweep.n_failed} failed, {sweep.n_pending} pending.
-Study wall time {summary['study_wall_s']:.0f} s (median member {fmt(summary['member_wall_s_median'], '.3g')} s).
+This invocation {summary['study_wall_s']:.0f} s wall (a resumed study only re-plots); members: median
+{fmt(summary['member_wall_s_median'], '.3g')} s, total {summary['member_wall_s_total']:.0f} s of worker time.
 
 | Q_B/k_B | members | tumbling fraction | libration at arrival, median [deg] | 16–84 % [deg] | e at arrival | Δ libration over survey [deg] |
 |---|---|---|---|---|---|---|
