@@ -665,7 +665,7 @@ def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: i
                 "n_samples_planned": int(ts.size), "n_samples": int(table["t_s"].size),
                 "chunk_samples": sc.run.chunk_samples, "n_chunks": n_chunks, "chunks_done": int(chunks_done),
                 "integration_time_s": float(state.t), "wall_time_s": wall,
-                "epoch_utc": sc.run.epoch, "end_utc": _utc_of(sc.run.epoch, float(state.t))},
+                "epoch_utc": sc.run.epoch, "end_utc": _utc_of(sc.run.epoch, float(table["t_s"][-1]) if table["t_s"].size else 0.0)},
         "counters": {"nfev": int(state.nfev), "naccept": int(state.naccept), "nreject": int(state.nreject)},
         "conservation": conservation,
         "final": _final_metrics(table),

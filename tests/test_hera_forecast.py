@@ -66,6 +66,19 @@ def test_epoch_bins_period_of_a_circular_orbit():
     assert sum(out["count"]) == t.size
 
 
+def test_epoch_bins_ignore_samples_outside_their_edges():
+    """Bins [1 d, 3 d): samples before and after are not reduced (not folded into the edge bins)."""
+    t = np.arange(0.0, 5 * DAY_S + 1, 600.0)
+    lib = np.where((t >= DAY_S) & (t <= 3 * DAY_S), 0.1, 0.5)
+    tb = {k: np.zeros(t.size) for k in H.EpochBins.KEEP}
+    tb.update({"t_s": t, "libration_rad": lib})
+    eb = H.EpochBins(np.array([DAY_S, 2 * DAY_S, 3 * DAY_S]))
+    eb.add(tb)
+    out = eb.finish()
+    assert np.allclose(out["lib_max"], 0.1)
+    assert sum(out["count"]) == np.count_nonzero((t >= DAY_S) & (t <= 3 * DAY_S))
+
+
 def test_studies_from_the_cli(tmp_path):
     out = tmp_path / "st"
     rc = study_main(["hera-forecast", "--members", "20", "--years", "0.04", "--survey-days", "14",

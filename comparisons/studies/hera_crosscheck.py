@@ -48,7 +48,7 @@ def _metrics_from_table(table, t_arr: float, t_end: float) -> dict:
 
     eb = EpochBins(bin_edges(t_arr, t_end))
     eb.add(table)
-    rec = {"bins": eb.finish(), "early": {"period_s": math.nan, "e_mean": math.nan}}
+    rec = {"bins": eb.finish()}
     m = member_metrics(rec, t_arr, t_end)
     return {k: m[k] for k in ("lib_arrival_deg", "lib_end_deg", "rollpitch_arrival_deg", "rollpitch_max_deg",
                               "e_arrival", "P_arrival_h", "tumbling_arrival")}

@@ -78,6 +78,9 @@ QK_RANGE = (1.0e1, 1.0e6)
 #: Tumbling flag: max(|roll|, |pitch|) above this [deg] (the shape-grid study's criterion: planar librators
 #: stay at the orbit tilt, ≤ 1°, tumblers reach tens of degrees).
 TUMBLE_DEG = 10.0
+#: Window of the early check against the measured post-impact period and e [days after the impact]
+#: (the 7-day bins overlapping it: the first ~3 weeks).
+EARLY_DAYS = 21.0
 #: Measured post-impact values the members are checked against (post-dart.md).
 MEASURED = {"P_pre_h": 11.921473, "dP_min": -33.25, "dP_min_sigma": 0.025, "dP_immediate_min": -32.7,
             "dP_immediate_sigma_min": 16.0 / 60.0, "e_post": 0.028, "e_post_3sigma": 0.016}
@@ -243,9 +246,13 @@ class EpochBins:
 
     def add(self, table) -> None:
         t = np.asarray(table["t_s"])
-        if t.size == 0:
+        inside = np.flatnonzero((t >= self.edges[0]) & (t <= self.edges[-1]))  # samples outside: ignored
+        if inside.size == 0:
             return
-        idx = np.clip(np.searchsorted(self.edges, t, side="right") - 1, 0, self.edges.size - 2)
+        lo, hi = int(inside[0]), int(inside[-1]) + 1  # samples are time-ordered
+        t = t[lo:hi]
+        # bin j = [edges[j], edges[j+1]); the end time itself belongs to the last bin
+        idx = np.minimum(np.searchsorted(self.edges, t, side="right") - 1, self.edges.size - 2)
         starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
         ends = np.r_[starts[1:], t.size]
         for s, e in zip(starts, ends):
@@ -253,7 +260,7 @@ class EpochBins:
             if j != self._cur:
                 self._flush()
                 self._cur = j
-            self._buf.append({k: np.asarray(table[k])[s:e] for k in self.KEEP})
+            self._buf.append({k: np.asarray(table[k])[lo + s:lo + e] for k in self.KEEP})
 
     def finish(self) -> dict:
         self._flush()
@@ -280,8 +287,8 @@ def forecast_member(point: dict) -> dict:
     """Sweep point function: one member integrated from the impact to the end of the survey.
 
     ``point``: the member's inputs (:func:`draw_members`) plus ``arrival_s``, ``survey_s``, ``primary``,
-    ``cadence_s``, ``overrides``. Returns the member's bins (:class:`EpochBins`), the early period
-    (stroboscopic, days 1–21) and e, the run status and wall time. A failed integration is returned
+    ``cadence_s``, ``overrides``. Returns the member's bins (:class:`EpochBins`), the run status and
+    wall time. A failed integration is returned
     with the bins reached so far.
     """
     t_arr, t_sur = float(point["arrival_s"]), float(point["survey_s"])
@@ -289,14 +296,11 @@ def forecast_member(point: dict) -> dict:
     sc = member_scenario(point, T / DAY_S, point.get("primary", "oblate"), point.get("cadence_s"),
                          point.get("overrides"), point.get("rtol", FORECAST_RTOL))
     bins = EpochBins(bin_edges(t_arr, T))
-    early = EpochBins(np.array([1.0 * DAY_S, 21.0 * DAY_S]))
-    res = stream_run(sc, "simple", (bins, early))
+    res = stream_run(sc, "simple", (bins,))
     b = bins.finish()
-    eb = early.finish()
     setup = res.setup
     return {"status": res.status, "message": res.message, "t_end_s": res.t_end_s, "wall_s": res.wall_s,
             "counters": res.counters, "bins": b,
-            "early": {"period_s": eb["period_s"][0], "e_mean": eb["e_mean"][0], "lib_max": eb["lib_max"][0]},
             "separation_m": setup.separation_m, "M_A_kg": setup.system.primary.mass,
             "M_B_kg": setup.system.secondary.mass, "e0": res.initial["e"],
             "dv_rth_m_s": [float(x) for x in setup.impact.dv_rth]}
@@ -334,8 +338,10 @@ def member_metrics(rec: dict, t_arr: float, t_end: float) -> dict:
                  np.nanmax(np.asarray(rec["bins"]["pitch_max"], float)))
     out["rollpitch_max_deg"] = math.degrees(float(rp_all))
     out["tumbling_arrival"] = out["rollpitch_arrival_deg"] > TUMBLE_DEG
-    out["dP_early_min"] = (rec["early"]["period_s"] / HOUR_S - MEASURED["P_pre_h"]) * 60.0
-    out["e_early"] = rec["early"]["e_mean"]
+    # early check: the bins overlapping the first EARLY_DAYS after the impact
+    out["dP_early_min"] = (window_value(rec, "period_s", 0.0, EARLY_DAYS * DAY_S, "mean") / HOUR_S
+                           - MEASURED["P_pre_h"]) * 60.0
+    out["e_early"] = window_value(rec, "e_mean", 0.0, EARLY_DAYS * DAY_S, "mean")
     return out
 
 
@@ -661,7 +667,7 @@ This invocation {summary['study_wall_s']:.0f} s wall (a resumed study only re-pl
 | no dissipation | {nd['n']} | | {fmt(nd['lib_arrival_deg_median'], '.2f')} | {fmt(nd['lib_arrival_deg_16_84'][0], '.2f')}–{fmt(nd['lib_arrival_deg_16_84'][1], '.2f')} | | |
 
 Tumbling fraction at arrival (all members): {fmt(summary['tumbling_fraction_arrival'], '.3f')}.
-Early check (days 1–21 after the impact): period change {fmt(summary['early_period_change_min_median_16_84'][0], '.2f')} min
+Early check (bins of the first {EARLY_DAYS:g} days after the impact): period change {fmt(summary['early_period_change_min_median_16_84'][0], '.2f')} min
 (16–84 %: {fmt(summary['early_period_change_min_median_16_84'][1], '.2f')} to {fmt(summary['early_period_change_min_median_16_84'][2], '.2f')});
 measured −33.25 min ± 1.5 s (Naidu et al. 2024; −32.7 min ± 16 s at once). Mean e
 {fmt(summary['early_e_median_16_84'][0], '.4f')} (measured 0.028 ± 0.016, 3σ, Scheirich et al. 2024).
