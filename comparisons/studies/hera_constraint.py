@@ -488,7 +488,7 @@ def plot_detectability(det: dict, d: Path) -> str:
         axes[1, c].axhline(1.0, color="k", lw=0.6, ls=":")
         axes[0, c].set_title(f"Q_B/k_B = 10^{k}", fontsize=9)
         axes[1, c].set_xlabel("libration amplitude error σ [deg]")
-        if axes[0, c].get_lines():
+        if axes[0, c].get_legend_handles_labels()[0]:
             axes[0, c].legend(fontsize=6)
         for r in (0, 1):
             axes[r, c].set_xscale("log")
