@@ -48,6 +48,12 @@ def _add_run(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar and no printed summary")
     p.add_argument("--mcap", metavar="FILE", help="also record the run as MCAP (Foxglove), streamed per chunk")
     p.add_argument("--rrd", metavar="FILE", help="also record the run as a Rerun recording (.rrd), streamed per chunk")
+    p.add_argument("--repair", action="store_true",
+                   help="with --resume: rewind the run to its last verified part (bad parts and everything "
+                        "after them are moved to DIR/discarded/), then continue")
+    p.add_argument("--max-output-gb", type=float, metavar="GB",
+                   help="refuse runs whose time series would exceed GB gigabytes (default 8; also "
+                        "FIDELITY_MAX_OUTPUT_GB)")
     p.set_defaults(func=_cmd_run)
 
 
@@ -160,20 +166,48 @@ def _print_summary(res) -> None:
     print("\n".join(lines))
 
 
+def _preflight_run(args):
+    """Every check of the run's options that needs no model, before any file is created (issue 10):
+    --order only with hifi; --out, --mcap, --rrd writable, distinct, not directories; output size."""
+    from fidelity import preflight
+
+    if args.max_output_gb is not None:
+        if not args.max_output_gb > 0:
+            raise ConfigError("max-output-gb", f"must be > 0, got {args.max_output_gb!r}")
+        os.environ[preflight.ENV_MAX_OUTPUT] = repr(float(args.max_output_gb))
+    if args.repair and not args.resume:
+        raise ConfigError("repair", "--repair works with --resume DIR only")
+    if args.resume:
+        return None
+    if args.order is not None and args.model != "hifi":
+        raise ConfigError("order", f"--order sets the expansion order of the hifi model; the '{args.model}' "
+                          "model has none (use --model hifi, or drop --order)")
+    if args.out is not None:
+        preflight.check_output_dir(args.out)
+    for flag, path, example in (("mcap", args.mcap, "run.mcap"), ("rrd", args.rrd, "run.rrd")):
+        if path is not None:
+            preflight.check_file_target(path, flag, example)
+    preflight.check_distinct({"mcap": args.mcap, "rrd": args.rrd})
+    scenario = _scenario_from_args(args)
+    preflight.check_output_size(scenario, args.out)
+    return scenario
+
+
 def _cmd_run(args) -> int:
     from fidelity.run import ProgressBar, resume_run, run_scenario
 
-    progress = None if args.quiet else ProgressBar()
     if args.resume:
         if args.scenario or args.overrides or args.years or args.days or args.order or args.out:
             raise ConfigError("resume", "--resume DIR takes no scenario, --set, --years/--days, --order or --out")
         if args.mcap or args.rrd:
             raise ConfigError("resume", "--mcap/--rrd record a run from its start; they cannot be used with --resume")
-        res = resume_run(args.resume, progress=progress)
+    scenario = _preflight_run(args)  # [integrity] before any file or recorder is created
+    progress = None if args.quiet else ProgressBar()
+    if args.resume:
+        res = resume_run(args.resume, progress=progress, repair=args.repair)
     elif args.mcap or args.rrd:
         from fidelity.record import McapRecorder, MultiRecorder, RerunRecorder
 
-        scenario = _scenario_from_args(args)
         meta = {"scenario": scenario.name, "model": args.model, "fingerprint": scenario.fingerprint(),
                 "source": scenario.source}
         recs = []
@@ -189,7 +223,6 @@ def _cmd_run(args) -> int:
         with MultiRecorder(recs) as rec:
             res = run_scenario(scenario, model=args.model, out_dir=args.out, progress=progress, recorder=rec)
     else:
-        scenario = _scenario_from_args(args)
         res = run_scenario(scenario, model=args.model, out_dir=args.out, progress=progress)
     if progress is not None:
         progress.close()
@@ -212,15 +245,75 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from fidelity import signals
+
     try:
-        return int(args.func(args) or 0)
+        with signals.handled():  # SIGTERM/SIGHUP take the Ctrl-C path (fidelity/signals.py)
+            return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"fidelity: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("fidelity: interrupted; samples and checkpoint kept (continue with 'fidelity run --resume DIR')",
-              file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"fidelity: {_interrupt_message(args, exc)}", file=sys.stderr)
         return 130
+    except OSError as exc:
+        code, msg = _os_error_message(args, exc)
+        print(f"fidelity: error: {msg}", file=sys.stderr)
+        return code
+
+
+def _run_dir(args) -> Path | None:
+    if getattr(args, "command", None) != "run":
+        return None
+    d = getattr(args, "resume", None) or getattr(args, "out", None)
+    return Path(d) if d else None
+
+
+def _interrupt_message(args, exc) -> str:
+    """What an interrupt left behind, stated truthfully (issue 10)."""
+    from fidelity import integrity
+
+    what = f"interrupted ({exc})" if str(exc) else "interrupted (SIGINT)"
+    if getattr(args, "command", None) != "run":
+        return what
+    d = _run_dir(args)
+    if d is None:
+        return f"{what}; no --out was given, so nothing was kept"
+    if not (d / "run.json").is_file():
+        return f"{what} before the run started; nothing to resume in {d}"
+    try:
+        n = integrity.parts_expected(d)
+    except ConfigError:
+        n = None
+    if not n:
+        return (f"{what} before the first chunk was written: no samples and no checkpoint yet; "
+                f"'fidelity run --resume {d}' starts the run again from t = 0")
+    return (f"{what}; {n} part(s) with their samples and the checkpoint are kept in {d}; "
+            f"continue with 'fidelity run --resume {d}'")
+
+
+def _os_error_message(args, exc: OSError) -> tuple[int, str]:
+    """Exit code and message of an OS error (disk full, permissions, ...) during a command."""
+    import errno
+
+    from fidelity import integrity
+
+    where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+    base = f"{exc.strerror or exc}{where}"
+    full = exc.errno in (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC))
+    d = _run_dir(args)
+    if d is None or not (d / "run.json").is_file():
+        return 2, f"{base}; nothing was run"
+    try:
+        n = integrity.parts_expected(d)
+        integrity.verify_parts(d, n)
+        state = (f"the {n} part(s) written so far and the checkpoint are valid (verified)" if n else
+                 "no part was written yet")
+    except ConfigError as err:
+        state = f"verification after the error: {err}"
+    fix = "free disk space" if full else "fix the cause"
+    return 3, (f"{'disk full' if full else 'OS error'} while writing the run: {base}; {state}; "
+               f"{fix} and continue with 'fidelity run --resume {d}'")
 
 
 if __name__ == "__main__":  # pragma: no cover

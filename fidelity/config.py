@@ -59,6 +59,9 @@ __all__ = [
     "IMPACT_FORMULAS",
     "ORTHOGONALITY_TOL",
     "MIN_RTOL",
+    "MAX_RTOL",
+    "MIN_ATOL",
+    "MAX_ATOL",
     "load_scenario",
     "parse_scenario",
     "builtin_scenarios",
@@ -82,6 +85,19 @@ ORTHOGONALITY_TOL = 1e-6
 #: Smallest accepted relative tolerance: below ~1e-15 a float64 step cannot meet the error test
 #: (machine epsilon 2.2e-16 times the ~5 stage sums of an RK step), so it is rejected as impossible.
 MIN_RTOL = 1e-15
+#: Largest accepted relative tolerance. Physics: the paper's accuracy criterion for a whole 200-yr
+#: run is |dE/E| <= 5e-7 (Meyer+23 §3.4, note §G); a per-step relative error above ~1e-6 can break
+#: it in a single step, so no looser tolerance can give a run this harness calls valid. Numerics:
+#: DOP853's error estimate is asymptotic (error ~ h^8); at rtol ~1e-3 steps approach the 2.26-h
+#: primary spin and the 11.9-h orbit, the estimate stops bounding the error, and runs ended with
+#: |dE/E| ~ 1e81 and e > 1 while reporting success (issue 10).
+MAX_RTOL = 1e-6
+#: The dimensionless atol (scaled per component by |R0|, |V0|, 1, |w0|; mutual_potential.integrate)
+#: has the same meaning as rtol for a component of its typical size, hence the same range: below
+#: 1e-15 a component crossing zero could not meet the error test (round-off of the other stage
+#: terms of that size), above 1e-6 the same accuracy argument as for MAX_RTOL applies.
+MIN_ATOL = 1e-15
+MAX_ATOL = 1e-6
 
 
 class ConfigError(ValueError):
@@ -609,9 +625,15 @@ def _validate(s: Scenario) -> Scenario:
     _choice("integrator.method", it.method, METHODS)
     for k in ("rtol", "atol"):
         _positive(f"integrator.{k}", getattr(it, k))
-    if it.rtol < MIN_RTOL:
-        raise ConfigError("integrator.rtol", f"impossible tolerance {it.rtol:g} < {MIN_RTOL:g} "
-                          "(below float64 round-off of an integration step)")
+    for k, lo, hi in (("rtol", MIN_RTOL, MAX_RTOL), ("atol", MIN_ATOL, MAX_ATOL)):
+        v = getattr(it, k)
+        if v < lo:
+            raise ConfigError(f"integrator.{k}", f"impossible tolerance {v:g} < {lo:g} "
+                              "(below float64 round-off of an integration step)")
+        if v > hi:
+            raise ConfigError(f"integrator.{k}", f"tolerance {v:g} is too loose: allowed {lo:g} .. {hi:g} "
+                              "(above 1e-6 one step can exceed the paper's whole-run energy criterion of 5e-7 "
+                              "and the error estimate fails; README 'Scenario reference')")
     if it.max_steps < 1:
         raise ConfigError("integrator.max_steps", f"must be >= 1, got {it.max_steps}")
 
@@ -721,6 +743,11 @@ def load_scenario(name_or_path: str | os.PathLike) -> Scenario:
                 doc = tomllib.load(fh)
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError("scenario", f"{text}: invalid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:  # TOML is UTF-8 (TOML 1.0 spec)
+            raise ConfigError("scenario", f"{text}: not a UTF-8 text file (byte 0x{exc.object[exc.start]:02x} at "
+                              f"offset {exc.start}); TOML files must be UTF-8 — re-save it as UTF-8") from None
+        except OSError as exc:
+            raise ConfigError("scenario", f"cannot read scenario file '{text}': {exc.strerror or exc}") from None
         doc.setdefault("name", p.stem)
         return parse_scenario(doc, source=str(p.resolve()), base_dir=str(p.resolve().parent))
     entry = builtin_path(text)

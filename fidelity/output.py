@@ -127,9 +127,21 @@ def concat_tables(tables) -> dict[str, np.ndarray]:
     return {c: np.concatenate([tb[c] for tb in tables]) for c in COLUMNS}
 
 
+def _umask() -> int:
+    """The process umask (read by setting and restoring it; there is no read-only call)."""
+    m = os.umask(0o022)
+    os.umask(m)
+    return m
+
+
 def _tmp_name(path: Path) -> Path:
+    """A fresh temporary file next to ``path``, with the permissions a plain ``open`` would give
+    (0666 & ~umask: group-readable on a shared cluster with umask 002/022), not mkstemp's 0600."""
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())
+    finally:
+        os.close(fd)
     return Path(name)
 
 

@@ -36,6 +36,7 @@ from typing import Callable
 import numpy as np
 
 from fidelity import __version__
+from fidelity import integrity, preflight
 from fidelity.config import ConfigError, Scenario, parse_scenario
 from fidelity.output import (
     concat_tables,
@@ -75,7 +76,7 @@ EXIT_BAD_INPUT = 2
 EXIT_INTEGRATION_FAILURE = 3
 EXIT_INTERRUPTED = 130
 
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2  # 2: part manifest (parts/part-NNNNNN.json) and input hashes in run.json
 
 
 class RunStopped(Exception):
@@ -373,8 +374,7 @@ def _final_metrics(table) -> dict:
 
 
 def _check_out_dir(out_dir: Path) -> None:
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError("out", f"'{out_dir}' exists and is not a directory")
+    preflight.check_output_dir(out_dir)  # [integrity] not a file, not under a file, writable
     if out_dir.is_dir():
         busy = [p.name for p in (out_dir / "checkpoint.json", out_dir / "timeseries.parquet",
                                  out_dir / "summary.json") if p.exists()] + (["parts/"] if list_parts(out_dir) else [])
@@ -428,7 +428,20 @@ def run_scenario(scenario: Scenario, model: str = "simple", out_dir: str | os.Pa
     """
     if scenario.run.duration_s is None:
         raise ConfigError("run.years", "the run length is not set (run.years or run.days, or --years/--days)")
+    # [integrity] size estimate before any allocation; resolve and hash every input file and build
+    # with exactly these sources (issue 10)
+    preflight.check_output_size(scenario, out_dir)
+    inputs = integrity.resolve_inputs(scenario)
+    with integrity.pinned_inputs(inputs):
+        return _run_scenario_pinned(scenario, model, out_dir, progress, callback, model_options=model_options,
+                                    recorder=recorder, record_as=record_as, y0=y0, y_pre_impact=y_pre_impact,
+                                    inputs=inputs)
+
+
+def _run_scenario_pinned(scenario: Scenario, model: str, out_dir, progress, callback, *, model_options,
+                         recorder, record_as, y0, y_pre_impact, inputs) -> RunResult:
     setup, mdl = build_setup(scenario, model, model_options=model_options)
+    preflight.warn_implausible(setup)  # [integrity] e.g. a mesh in km
     setup = _with_initial_state(setup, y0, y_pre_impact)
     out = None
     if out_dir is not None:
@@ -441,6 +454,7 @@ def run_scenario(scenario: Scenario, model: str = "simple", out_dir: str | os.Pa
             "scenario": scenario.to_dict(), "scenario_source": scenario.source, "base_dir": scenario.base_dir,
             "fingerprint": _fingerprint(scenario, model, model_options),
             "fitted_density": encode_value(fit), "version": __version__,
+            "inputs": inputs,  # [integrity] resolved path + SHA-256 of every input file
             "y0": encode_value(None if y0 is None else setup.y0),
             "y_pre_impact": encode_value(None if y_pre_impact is None else setup.y_pre_impact)})
     from mutual_potential.integrate import initial_state
@@ -498,31 +512,46 @@ def _fingerprint(scenario: Scenario, model: str, model_options) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def resume_run(out_dir: str | os.PathLike, progress=None, callback=None) -> RunResult:
+def resume_run(out_dir: str | os.PathLike, progress=None, callback=None, repair: bool = False) -> RunResult:
     """Continue the run stored in ``out_dir`` from its checkpoint (bit-identical continuation).
 
-    A finished or failed run is not integrated further; its files are re-finalised.
+    A finished or failed run is not integrated further; its files are re-finalised. Before anything
+    is integrated or written, run.json, the input files (hashes), the checkpoint and every part are
+    verified (fidelity.integrity); a problem raises a ConfigError naming the file and the recovery.
+    ``repair=True`` first rewinds the run to its last verified part (integrity.repair_run).
     """
     out = Path(out_dir)
-    if not (out / "run.json").is_file():
-        raise ConfigError("resume", f"'{out}' holds no run (run.json missing)")
-    meta = read_json(out / "run.json")
+    meta = integrity.read_run_json(out)  # [integrity] a corrupt run.json is exit code 2
     scenario = parse_scenario(meta["scenario"], source=meta.get("scenario_source", "<resume>"),
                               base_dir=meta.get("base_dir", "."))
     model, opts = meta["model"], meta.get("model_options") or None
     if _fingerprint(scenario, model, opts) != meta["fingerprint"]:
         raise ConfigError("resume", "scenario fingerprint mismatch: run.json was modified or the "
                           "scenario schema changed; cannot resume bit-identically")
+    # [integrity] inputs unchanged, checkpoint and parts verified (or repaired) before any integration
+    integrity.check_inputs(meta.get("inputs"))
+    ts = sample_times(scenario.run.duration_s, scenario.run.output_cadence_s)
+    n_chunks = _n_chunks(scenario)
+    if repair:
+        msg = integrity.repair_run(out, meta["fingerprint"], n_chunks, CHECKPOINT_VERSION, ts,
+                                   scenario.run.chunk_samples)
+        print(f"fidelity: repair: {msg}", file=sys.stderr)
+    ck = None
+    if (out / "checkpoint.json").is_file():
+        ck = integrity.load_checkpoint(out, meta["fingerprint"], n_chunks, CHECKPOINT_VERSION)
+    integrity.verify_parts(out, ck[0]["next_chunk"] if ck else 0, ts, scenario.run.chunk_samples)
+    with integrity.pinned_inputs(meta.get("inputs")):
+        return _resume_pinned(out, meta, scenario, model, opts, ck, progress, callback)
+
+
+def _resume_pinned(out: Path, meta: dict, scenario: Scenario, model: str, opts, ck, progress, callback) -> RunResult:
     setup, mdl = build_setup(scenario, model, model_options=opts, fitted_density=decode_value(meta["fitted_density"]))
     setup = _with_initial_state(setup, decode_value(meta.get("y0", {"none": True})),
                                 decode_value(meta.get("y_pre_impact", {"none": True})))
-    from mutual_potential.integrate import IntegratorState, initial_state
+    from mutual_potential.integrate import initial_state
 
-    if (out / "checkpoint.json").is_file():
-        ck = read_json(out / "checkpoint.json")
-        if ck.get("fingerprint") != meta["fingerprint"]:
-            raise ConfigError("resume", "checkpoint.json belongs to a different run (fingerprint mismatch)")
-        state = decode_integrator_state(ck["state"], IntegratorState)
+    if ck is not None:
+        ck, state = ck  # validated by integrity.load_checkpoint
         first = int(ck["next_chunk"])
         wall = float.fromhex(ck["wall_time_s"])
         if ck.get("status") in ("completed", "failed"):
@@ -594,6 +623,7 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
             if out is not None:
                 if res.t.size or not failed:
                     write_parquet_atomic(part_path(out, i), tb)
+                    integrity.record_part(out, i, tb, state)  # [integrity] manifest entry of the part
                 nxt = i + 1 if (res.t.size or not failed) else i
                 _checkpoint(out, fp, state, nxt, "failed" if failed else "running", res.status, res.message,
                             wall_before + time.monotonic() - t_wall0)
@@ -627,12 +657,14 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
 def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: int, status: str, istatus: int,
               message: str, wall: float, n_chunks: int) -> RunResult:
     """Consolidate parts, compute the summary, write summary.json; return the RunResult."""
-    if out is not None:
-        table = consolidate_parts(out)
-    else:
-        table = concat_tables(tables or [])
     sc = setup.scenario
     ts = sample_times(sc.run.duration_s, sc.run.output_cadence_s)
+    if out is not None:
+        n_parts = integrity.parts_expected(out)  # [integrity] verify every part before consolidating
+        integrity.verify_parts(out, n_parts, ts, sc.run.chunk_samples)
+        table = consolidate_parts(out, n_parts)
+    else:
+        table = concat_tables(tables or [])
     conservation = conservation_errors(table, reduced_mass=setup.system.reduced_mass)
     dissipative = bool(setup.system.tides.enabled or setup.system.npa.enabled)
     conservation["dissipation_on"] = dissipative

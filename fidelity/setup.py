@@ -21,6 +21,8 @@ synchronous frame O of note §E.6 (o1 from the secondary toward the primary).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
 import math
 from dataclasses import dataclass
@@ -40,6 +42,7 @@ __all__ = [
     "DensityFit",
     "make_body",
     "default_primary_polyhedron",
+    "pinned_default_primary",
     "sphere_equivalent",
     "primary_approximation",
     "build_system",
@@ -110,16 +113,47 @@ def _default_primary(cwd: str):
     return shapes.load_default_primary()
 
 
+#: Source that ``mesh = "default"`` is pinned to (see :func:`pinned_default_primary`), or None.
+_DEFAULT_PIN: contextvars.ContextVar = contextvars.ContextVar("default_primary_pin", default=None)
+
+
+@functools.lru_cache(maxsize=2)
+def _pinned_primary(source: str):
+    from polyhedra import mesh as pmesh
+    from polyhedra import shapes
+
+    if source.startswith("generated:"):
+        return shapes.didymos_like_primary()
+    return pmesh.to_principal_frame(pmesh.load_mesh(source))
+
+
+@contextlib.contextmanager
+def pinned_default_primary(source: str):
+    """Inside this context ``mesh = "default"`` is ``source``: an absolute mesh path (loaded exactly as
+    the radar default is) or ``"generated:didymos_like_primary"``, independent of the working
+    directory. Used on resume, so a run continues with the primary it started with
+    (fidelity.integrity.pinned_inputs)."""
+    tok = _DEFAULT_PIN.set(str(source))
+    try:
+        yield
+    finally:
+        _DEFAULT_PIN.reset(tok)
+
+
 def default_primary_polyhedron():
     """The polyhedron of ``mesh = "default"`` (in its principal frame, metres).
 
     The radar shape ``../shared/data/didymos/didymos_primary.obj`` (Naidu et al. 2020) when it is
     found relative to the working directory or the project root, else the generated
     ``polyhedra.shapes.didymos_like_primary()`` (R_eq = 390 m); its ``source`` attribute says which.
-    Cached per working directory (loading and validating the radar mesh takes ~1 s).
+    Cached per working directory (loading and validating the radar mesh takes ~1 s). Inside
+    :func:`pinned_default_primary` the pinned source is used instead.
     """
     import os
 
+    pin = _DEFAULT_PIN.get()
+    if pin is not None:
+        return _pinned_primary(pin)
     return _default_primary(os.getcwd())
 
 

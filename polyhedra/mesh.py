@@ -537,6 +537,13 @@ def load_mesh(path, *, check_intersections: bool = True) -> Polyhedron:
     ext = os.path.splitext(path)[1].lower()
     if ext not in (".obj", ".ply", ".stl"):
         raise MeshShapeError(f"unsupported mesh format {ext!r} (use .obj, .ply or .stl): {path}")
+    if ext == ".obj":
+        bad = _obj_bad_vertex(path)
+        if bad is not None:
+            line, index, token = bad
+            raise NonFiniteVertexError(f"{path}, line {line}: vertex {index} (0-based) has the coordinate "
+                                       f"{token!r}, which is NaN, infinite or not a number; every vertex "
+                                       "needs three finite coordinates in metres")
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises assorted exception types for unreadable files
@@ -549,6 +556,29 @@ def load_mesh(path, *, check_intersections: bool = True) -> Polyhedron:
         V, inverse = np.unique(V, axis=0, return_inverse=True)
         F = inverse.reshape(-1)[F]
     return from_arrays(V, F, check_intersections=check_intersections, source=path)
+
+
+def _obj_bad_vertex(path: str):
+    """First OBJ vertex line (``v x y z``) with a coordinate that is not a finite number:
+    ``(line number, 0-based vertex index, token)``, or None. Names the problem that trimesh reports
+    only as "could not be read to its end due to unmatched data" (e.g. ``1.#QNAN``)."""
+    index = 0
+    with open(path, "rb") as fh:
+        for lineno, raw in enumerate(fh, start=1):
+            if not raw.startswith(b"v ") and not raw.startswith(b"v\t"):
+                continue
+            toks = raw.split()[1:4]
+            for tok in toks:
+                try:
+                    x = float(tok)
+                except ValueError:
+                    return lineno, index, tok.decode("utf-8", "replace")
+                if not np.isfinite(x):
+                    return lineno, index, tok.decode("utf-8", "replace")
+            if len(toks) < 3:
+                return lineno, index, b" ".join(toks).decode("utf-8", "replace") + " (fewer than 3 coordinates)"
+            index += 1
+    return None
 
 
 def to_principal_frame(poly: Polyhedron) -> Polyhedron:

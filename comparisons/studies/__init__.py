@@ -113,9 +113,13 @@ def options_from_args(args) -> StudyOptions:
 
 
 def _cmd_study(args) -> int:
+    from fidelity import signals
+
     opts = options_from_args(args)
     result = run_study(args.name, opts)
     out = Path(opts.out) / args.name
+    if signals.received() is not None:  # the sweep kept its finished points and returned: still an interrupt
+        raise signals.Interrupted(signals.received())
     print(f"study {args.name}: files in {out}")
     for f in result.get("files", []):
         print(f"  {f}")
@@ -131,8 +135,11 @@ def main(argv=None) -> int:
     if not argv or argv[0] != "study":
         argv = ["study"] + argv
     args = parser.parse_args(argv)
+    from fidelity import signals
+
     try:
-        return int(args.func(args) or 0)
+        with signals.handled():
+            return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"fidelity study: error: {exc}", file=sys.stderr)
         return 2

@@ -50,6 +50,10 @@ def cmd_check(args) -> int:
             raise CheckError(f"{thr.source} has no threshold for: {', '.join(missing)}")
     except CheckError as exc:
         raise ConfigError("check", str(exc)) from None
+    if args.junit:  # [integrity] an unwritable report path is bad input, found before the checks run
+        from fidelity.preflight import check_file_target
+
+        check_file_target(args.junit, "junit", "report.xml")
     if args.list:
         for c in checks:
             t = thr.entries[c.name]

@@ -154,6 +154,39 @@ def _dense_coeffs(rhs, args, t_old, h, y_old, y_new, f_new, K, work, F):
                 F[3 + r, i] += c * K[j, i]
 
 
+_GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
+
+
+@njit(cache=True)
+def _min_separation_time(t_old, h, y_old, F, work):
+    """Time in [t_old, t_old + h] of the minimum of |R|^2 = y[0]^2 + y[1]^2 + y[2]^2 on the step's
+    dense interpolant (golden-section search, 60 iterations: bracket 0.618^60 h ~ 3e-13 h)."""
+    a = t_old
+    b = t_old + h
+    c = b - _GOLDEN * (b - a)
+    d = a + _GOLDEN * (b - a)
+    dense_eval(t_old, h, y_old, F, c, work)
+    fc = work[0] * work[0] + work[1] * work[1] + work[2] * work[2]
+    dense_eval(t_old, h, y_old, F, d, work)
+    fd = work[0] * work[0] + work[1] * work[1] + work[2] * work[2]
+    for _ in range(60):
+        if fc < fd:
+            b = d
+            d = c
+            fd = fc
+            c = b - _GOLDEN * (b - a)
+            dense_eval(t_old, h, y_old, F, c, work)
+            fc = work[0] * work[0] + work[1] * work[1] + work[2] * work[2]
+        else:
+            a = c
+            c = d
+            fc = fd
+            d = a + _GOLDEN * (b - a)
+            dense_eval(t_old, h, y_old, F, d, work)
+            fd = work[0] * work[0] + work[1] * work[1] + work[2] * work[2]
+    return 0.5 * (a + b)
+
+
 @njit(cache=True)
 def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                  pend_t_old, pend_h, pend_y_old, pend_F,
@@ -191,6 +224,7 @@ def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_step
     e3v = np.empty(n)
     y_new = np.empty(n)
     f_new = np.empty(n)
+    y_min = np.empty(n)
     yc = y.copy()
     fc = f.copy()
     F_end[:, :] = pend_F
@@ -295,21 +329,44 @@ def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_step
         if code == ST_NONFINITE:
             status = ST_NONFINITE
             break
+        # Guard inside the step, independent of the tolerance (issue 10): a step may be long enough
+        # to pass through contact and out again. If R.V changes sign from - to + (R = y[0:3],
+        # V = y[3:6] of the F2BP state), |R| has a minimum inside the step; locate it on the dense
+        # interpolant by golden-section search and apply the guard to the state there.
+        dense_done = False
+        t_stop = t_new + 1.0 + abs(t_new)
+        if code == 0 and n >= 6:
+            rv0 = yc[0] * yc[3] + yc[1] * yc[4] + yc[2] * yc[5]
+            rv1 = y_new[0] * y_new[3] + y_new[1] * y_new[4] + y_new[2] * y_new[5]
+            if rv0 < 0.0 and rv1 > 0.0:
+                _dense_coeffs(rhs, args, t_old, h_used, yc, y_new, f_new, K, work, F_end)
+                nfev += N_STAGES_EXT - N_STAGES - 1
+                dense_done = True
+                t_min = _min_separation_time(t_old, h_used, yc, F_end, y_min)
+                dense_eval(t_old, h_used, yc, F_end, t_min, y_min)
+                gcode = guard(t_min, y_min, args)
+                if gcode != 0:
+                    code = gcode
+                    t_stop = t_min
         # dense output if a sample lies in (t_old, t_new]
         if isamp < ns and t_samples[isamp] <= t_new:
-            _dense_coeffs(rhs, args, t_old, h_used, yc, y_new, f_new, K, work, F_end)
-            nfev += N_STAGES_EXT - N_STAGES - 1
+            if not dense_done:
+                _dense_coeffs(rhs, args, t_old, h_used, yc, y_new, f_new, K, work, F_end)
+                nfev += N_STAGES_EXT - N_STAGES - 1
             yold_end[:] = yc
             t_old_last = t_old
             h_last = h_used
-            while isamp < ns and t_samples[isamp] <= t_new:
+            while isamp < ns and t_samples[isamp] <= t_new and t_samples[isamp] < t_stop:
                 if t_samples[isamp] == t_new:
                     Y_out[isamp, :] = y_new
                 else:
                     dense_eval(t_old, h_used, yc, F_end, t_samples[isamp], Y_out[isamp])
-                # the guard fired at the end of this step: keep only the samples that are still
-                # valid states (e.g. before contact), so no output row lies past the stop condition
-                if code != 0 and guard(t_samples[isamp], Y_out[isamp], args) != 0:
+                # every sample must be a valid state (outside contact, finite), whatever the step
+                # size: a sample that fails the guard stops the run with the guard's code and is not
+                # output, so no output row lies past the stop condition
+                gcode = guard(t_samples[isamp], Y_out[isamp], args)
+                if gcode != 0:
+                    code = gcode
                     break
                 isamp += 1
         else:

@@ -1,0 +1,490 @@
+"""Integrity of a run directory: input-file hashes, a manifest of the part files, checkpoint checks.
+
+A resumed run must give the bit-identical result of an uninterrupted one, or refuse. Three things
+can silently break that, and this module guards each of them (issue 10):
+
+* **Inputs.** ``run.json`` stores, for every mesh the run reads, the requested value, the resolved
+  source (absolute path, or ``generated:didymos_like_primary`` for the built-in generated shape)
+  and the SHA-256 of its content (:func:`resolve_inputs`). :func:`check_inputs` verifies them on
+  resume and :func:`pinned_inputs` makes the build use exactly the recorded sources, so that
+  ``mesh = "default"`` cannot resolve to another file from another working directory.
+* **Parts.** After each chunk the driver writes ``parts/part-NNNNNN.parquet`` and then its sidecar
+  ``parts/part-NNNNNN.json`` (:func:`record_part`: rows, first and last time as ``float.hex``, byte
+  size, SHA-256 of the file and the exact integrator state after the chunk). The checkpoint's
+  ``next_chunk`` says how many parts the run holds; :func:`verify_parts` checks every one of them
+  (present, sidecar present, size and checksum, rows and times on the run's sample grid) before
+  integrating on resume and before consolidating, and raises :class:`PartError` naming the bad part
+  and how to recover.
+* **Checkpoint.** :func:`load_checkpoint` parses and validates ``checkpoint.json`` completely (JSON,
+  keys, version, fingerprint, every float decodable and finite, state shape, chunk index in range,
+  equal to the state stored with the last part) before anything is written; a bad one is a
+  :class:`CheckpointError` (exit code 2) and nothing on disk changes.
+
+:func:`repair_run` (``fidelity run --resume DIR --repair``) rewinds a run to its last verified part:
+it moves the bad part and everything after it into ``DIR/discarded/`` and rewrites the checkpoint
+from the state stored with the last good part; resuming then re-integrates from there, bit-identical.
+
+All errors are :class:`fidelity.config.ConfigError` subclasses, so the CLI maps them to exit code 2.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import os
+import shutil
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+import numpy as np
+
+from fidelity.config import DEFAULT_MESH, ConfigError, Scenario
+
+__all__ = [
+    "CheckpointError",
+    "PartError",
+    "InputChangedError",
+    "GENERATED_DEFAULT",
+    "file_sha256",
+    "resolve_inputs",
+    "check_inputs",
+    "pinned_inputs",
+    "sidecar_path",
+    "record_part",
+    "verify_parts",
+    "parts_expected",
+    "load_checkpoint",
+    "repair_run",
+]
+
+#: Resolved-source marker of the generated Didymos-like primary (``polyhedra.shapes.didymos_like_primary``).
+GENERATED_DEFAULT = "generated:didymos_like_primary"
+SIDECAR_VERSION = 1
+_BUF = 1 << 20
+
+
+class CheckpointError(ConfigError):
+    """``checkpoint.json`` or ``run.json`` cannot be used (exit code 2; nothing was changed)."""
+
+    def __init__(self, message: str):
+        super().__init__("checkpoint", message)
+
+
+class PartError(ConfigError):
+    """A part file of the run is missing, truncated or altered (exit code 2)."""
+
+    def __init__(self, message: str, index: int | None = None):
+        self.index = index
+        super().__init__("parts", message)
+
+
+class InputChangedError(ConfigError):
+    """An input file of the run is missing or its content changed since the run started."""
+
+
+# --------------------------------------------------------------------------------------------
+# Hashes
+# --------------------------------------------------------------------------------------------
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 (hex) of a file's content."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while True:
+            b = fh.read(_BUF)
+            if not b:
+                break
+            h.update(b)
+    return h.hexdigest()
+
+
+def _arrays_sha256(*arrays) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        a = np.ascontiguousarray(a)
+        h.update(a.dtype.str.encode())
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+# --------------------------------------------------------------------------------------------
+# Inputs (meshes)
+# --------------------------------------------------------------------------------------------
+
+
+def _generated_hash() -> str:
+    from polyhedra.shapes import didymos_like_primary
+
+    p = didymos_like_primary()
+    return _arrays_sha256(np.asarray(p.vertices, float), np.asarray(p.faces))
+
+
+def _resolve_default() -> str:
+    from polyhedra.shapes import radar_primary_path
+
+    p = radar_primary_path()
+    return str(Path(p).resolve()) if p is not None else GENERATED_DEFAULT
+
+
+def _hash_source(src: str) -> str:
+    return _generated_hash() if src == GENERATED_DEFAULT else file_sha256(src)
+
+
+def resolve_inputs(scenario: Scenario) -> dict:
+    """Every input file the run reads, resolved and hashed: ``{field: {requested, resolved, sha256}}``.
+
+    ``field`` is ``"primary.mesh"`` / ``"secondary.mesh"``; ``resolved`` is the absolute path of the
+    file, or :data:`GENERATED_DEFAULT` when ``mesh = "default"`` falls back to the generated shape (its
+    hash is that of the generated vertex and face arrays). The scenario itself is stored in full in
+    run.json, so it is no input of a resume; its source file's hash is recorded for provenance.
+    """
+    out: dict[str, Any] = {}
+    for sec in ("primary", "secondary"):
+        b = getattr(scenario, sec)
+        if b.shape != "polyhedron" or b.mesh is None:
+            continue
+        src = _resolve_default() if b.mesh == DEFAULT_MESH else str(Path(b.mesh).resolve())
+        out[f"{sec}.mesh"] = {"requested": b.mesh, "resolved": src, "sha256": _hash_source(src)}
+    s = scenario.source
+    if s and not s.startswith(("builtin:", "<")) and os.path.isfile(s):
+        out["scenario_file"] = {"requested": s, "resolved": str(Path(s).resolve()), "sha256": file_sha256(s),
+                                "provenance_only": True}
+    return out
+
+
+def check_inputs(recorded: Mapping | None) -> None:
+    """Refuse a resume whose input files are gone or changed (``InputChangedError``, exit code 2)."""
+    if recorded is None:
+        raise CheckpointError("run.json records no input hashes (written by an older version); the run "
+                              "cannot be resumed with a guarantee of the same inputs. Start it again in a "
+                              "new directory")
+    for field, rec in recorded.items():
+        if rec.get("provenance_only"):
+            continue
+        src = rec["resolved"]
+        if src != GENERATED_DEFAULT and not os.path.isfile(src):
+            raise InputChangedError(field, f"input file '{src}' of this run (requested as '{rec['requested']}') "
+                                    "no longer exists; restore it to resume (the result would otherwise "
+                                    "not be the same run)")
+        h = _hash_source(src)
+        if h != rec["sha256"]:
+            what = "the generated default shape" if src == GENERATED_DEFAULT else f"'{src}'"
+            raise InputChangedError(field, f"{what} changed since the run started (SHA-256 {h[:12]}... "
+                                    f"!= recorded {rec['sha256'][:12]}...); resuming would mix two different "
+                                    "bodies. Restore the original file, or start a new run")
+
+
+@contextlib.contextmanager
+def pinned_inputs(recorded: Mapping | None) -> Iterator[None]:
+    """Build inside this context to use exactly the recorded mesh sources: ``mesh = "default"``
+    resolves to the recorded radar file or the generated shape, wherever the process runs."""
+    from fidelity import setup as _setup
+
+    src = (recorded or {}).get("primary.mesh", {})
+    if src.get("requested") != DEFAULT_MESH:
+        yield
+        return
+    with _setup.pinned_default_primary(src["resolved"]):
+        yield
+
+
+# --------------------------------------------------------------------------------------------
+# Part manifest
+# --------------------------------------------------------------------------------------------
+
+
+def sidecar_path(out_dir: str | os.PathLike, index: int) -> Path:
+    """``DIR/parts/part-NNNNNN.json``: the manifest entry of part ``index``."""
+    return Path(out_dir) / "parts" / f"part-{index:06d}.json"
+
+
+def record_part(out_dir: str | os.PathLike, index: int, table: Mapping[str, np.ndarray], state) -> None:
+    """Write the manifest entry of the part file just written for chunk ``index``.
+
+    Call right after the part file is in place and before the checkpoint: rows, first/last time
+    (``float.hex``), byte size and SHA-256 of the part file, and the exact integrator state after
+    the chunk (used by :func:`repair_run` and to cross-check the checkpoint).
+    """
+    from fidelity.output import encode_integrator_state, part_path, write_json_atomic
+
+    p = part_path(out_dir, index)
+    t = np.asarray(table["t_s"])
+    write_json_atomic(sidecar_path(out_dir, index), {
+        "sidecar_version": SIDECAR_VERSION, "index": int(index), "file": p.name, "rows": int(t.size),
+        "t_first_s": float(t[0]).hex() if t.size else None, "t_last_s": float(t[-1]).hex() if t.size else None,
+        "bytes": p.stat().st_size, "sha256": file_sha256(p), "state": encode_integrator_state(state)})
+
+
+def _read_sidecar(out: Path, i: int) -> dict:
+    sp = sidecar_path(out, i)
+    try:
+        with open(sp) as fh:
+            d = json.load(fh)
+        if not isinstance(d, dict) or d.get("index") != i:
+            raise ValueError("not a manifest entry of this part")
+        for k in ("rows", "bytes", "sha256", "state"):
+            if k not in d:
+                raise ValueError(f"lacks '{k}'")
+        return d
+    except FileNotFoundError:
+        raise PartError(f"manifest entry {sp.name} of part {i} is missing; the part cannot be verified. "
+                        + _recovery(out, i), i) from None
+    except (OSError, ValueError) as exc:
+        raise PartError(f"manifest entry {sp.name} is unreadable ({exc}). " + _recovery(out, i), i) from None
+
+
+def _recovery(out: Path, i: int) -> str:
+    if i == 0:
+        return (f"Recover: restore it from a backup, or run 'fidelity run --resume {out} --repair' to discard "
+                "every part and start the integration again from t = 0 (bit-identical)")
+    return (f"Recover: restore it from a backup, or run 'fidelity run --resume {out} --repair' to move "
+            f"part-{i:06d} and the later parts to {out / 'discarded'} and re-integrate from the end of "
+            f"part-{i - 1:06d} (bit-identical)")
+
+
+def parts_expected(out_dir: str | os.PathLike) -> int:
+    """Number of parts the run holds according to its checkpoint (0 without one)."""
+    ck = Path(out_dir) / "checkpoint.json"
+    if not ck.is_file():
+        return 0
+    try:
+        with open(ck) as fh:
+            return int(json.load(fh)["next_chunk"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{ck} is unreadable ({type(exc).__name__}: {exc})") from None
+
+
+def verify_parts(out_dir: str | os.PathLike, n_parts: int, times: np.ndarray | None = None,
+                 chunk_samples: int | None = None) -> list[dict]:
+    """Check parts 0..n_parts-1 of a run; return their manifest entries.
+
+    Each part must exist, have its manifest entry, the recorded byte size and SHA-256, and (with
+    ``times`` = the run's sample grid and ``chunk_samples``) hold exactly its chunk's samples: rows
+    = the chunk's share of the grid (fewer only for the last part of a failed run), first and last
+    time on the grid. Raises :class:`PartError` for the first bad part, naming it and the recovery.
+    """
+    from fidelity.output import part_path
+
+    out = Path(out_dir)
+    entries = []
+    for i in range(n_parts):
+        p = part_path(out, i)
+        d = _read_sidecar(out, i)
+        rec = f"recorded: {d['rows']} rows"
+        if d.get("t_first_s") is not None:
+            rec += f", t = {float.fromhex(d['t_first_s']):.9g} .. {float.fromhex(d['t_last_s']):.9g} s"
+        if not p.is_file():
+            raise PartError(f"part {p.name} is missing ({rec}); the run would have a gap. " + _recovery(out, i), i)
+        size = p.stat().st_size
+        if size != d["bytes"]:
+            raise PartError(f"part {p.name} is truncated or altered: {size} bytes, {d['bytes']} recorded "
+                            f"({rec}). " + _recovery(out, i), i)
+        h = file_sha256(p)
+        if h != d["sha256"]:
+            raise PartError(f"part {p.name} is altered: SHA-256 {h[:12]}... != recorded {d['sha256'][:12]}... "
+                            f"({rec}). " + _recovery(out, i), i)
+        if times is not None and chunk_samples is not None:
+            grid = times[i * chunk_samples:(i + 1) * chunk_samples]
+            last = i == n_parts - 1
+            ok = 0 < d["rows"] <= grid.size and (d["rows"] == grid.size or last)
+            if ok:
+                ok = (float.fromhex(d["t_first_s"]) == grid[0]
+                      and float.fromhex(d["t_last_s"]) == grid[d["rows"] - 1])
+            if not ok:
+                raise PartError(f"part {p.name} does not hold chunk {i} of this run's sample grid ({rec}; "
+                                f"expected {grid.size} rows from t = {grid[0]:.9g} s). " + _recovery(out, i), i)
+        entries.append(d)
+    return entries
+
+
+# --------------------------------------------------------------------------------------------
+# Checkpoint
+# --------------------------------------------------------------------------------------------
+
+_STATUSES = ("running", "completed", "failed")
+
+
+def read_run_json(out_dir: str | os.PathLike) -> dict:
+    """``DIR/run.json`` as a dict; a missing or corrupt file is a :class:`ConfigError` (exit code 2)."""
+    p = Path(out_dir) / "run.json"
+    if not p.is_file():
+        raise ConfigError("resume", f"'{out_dir}' holds no run (run.json missing)")
+    try:
+        with open(p, encoding="utf-8") as fh:
+            meta = json.load(fh)
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"{p} is unreadable ({type(exc).__name__}: {exc}); nothing was changed. "
+                              "It cannot be rebuilt: start the run again in a new directory") from None
+    for k in ("scenario", "model", "fingerprint", "fitted_density"):
+        if not isinstance(meta, dict) or k not in meta:
+            raise CheckpointError(f"{p} lacks '{k}'; nothing was changed. Start the run again in a new directory")
+    return meta
+
+
+def _decode_state(d: Any, where: str):
+    """Decode and validate an encoded IntegratorState (finite numbers, shapes)."""
+    from fidelity.output import decode_integrator_state
+    from mutual_potential.integrate import IntegratorState
+    from mutual_potential.kernels.dop853 import N_INTERP
+    from mutual_potential.state import N_STATE
+
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: state is not a table")
+    try:
+        st = decode_integrator_state(d, IntegratorState)
+    except (ValueError, TypeError, KeyError, AttributeError) as exc:
+        raise ValueError(f"{where}: state does not decode ({type(exc).__name__}: {exc})") from None
+    shapes = {"y": (N_STATE,), "f": (N_STATE,), "scale": (N_STATE,), "dense_y_old": (N_STATE,),
+              "dense_F": (N_INTERP, N_STATE)}
+    for name, shape in shapes.items():
+        v = getattr(st, name)
+        if v is None:
+            if name in ("y",):
+                raise ValueError(f"{where}: state.{name} is missing")
+            continue
+        if not isinstance(v, np.ndarray) or v.shape != shape:
+            raise ValueError(f"{where}: state.{name} has shape {getattr(v, 'shape', None)}, expected {shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{where}: state.{name} holds NaN or infinite values")
+    for name in ("t", "h", "dense_t_old", "dense_h"):
+        v = getattr(st, name)
+        if not isinstance(v, float) or not math.isfinite(v):
+            raise ValueError(f"{where}: state.{name} = {v!r} is not a finite number")
+    if st.t < 0 or st.h < 0 or st.dense_h < 0:
+        raise ValueError(f"{where}: negative time or step in the state")
+    for name in ("nfev", "naccept", "nreject"):
+        if not isinstance(getattr(st, name), int) or getattr(st, name) < 0:
+            raise ValueError(f"{where}: state.{name} is not a non-negative integer")
+    return st
+
+
+def load_checkpoint(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, version: int):
+    """Parse and validate ``DIR/checkpoint.json``; return ``(checkpoint dict, IntegratorState)``.
+
+    Raises :class:`CheckpointError` (exit code 2) for anything that is not a checkpoint of this run:
+    unreadable JSON or binary data, missing keys, another version or fingerprint, undecodable hex,
+    a short or non-finite state, a chunk index out of range, or a state that differs from the one
+    stored with the last part. Nothing is written.
+    """
+    p = Path(out_dir) / "checkpoint.json"
+    fix = (f"Nothing was changed. Recover: 'fidelity run --resume {out_dir} --repair' rebuilds the checkpoint "
+           "from the last verified part (bit-identical continuation)")
+    try:
+        with open(p, encoding="utf-8") as fh:
+            ck = json.load(fh)
+    except (OSError, ValueError) as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        raise CheckpointError(f"{p} is not a readable checkpoint ({type(exc).__name__}: {exc}). {fix}") from None
+    try:
+        if not isinstance(ck, dict):
+            raise ValueError("not a JSON table")
+        for k in ("checkpoint_version", "fingerprint", "next_chunk", "status", "integrator_status", "message",
+                  "wall_time_s", "state"):
+            if k not in ck:
+                raise ValueError(f"lacks '{k}'")
+        if ck["checkpoint_version"] != version:
+            raise ValueError(f"checkpoint version {ck['checkpoint_version']!r}, this version reads {version}")
+        if ck["fingerprint"] != fingerprint:
+            raise ValueError("it belongs to a different run (fingerprint mismatch)")
+        nxt = ck["next_chunk"]
+        if not isinstance(nxt, int) or isinstance(nxt, bool) or not 0 <= nxt <= n_chunks:
+            raise ValueError(f"next_chunk = {nxt!r} is not a chunk index in 0..{n_chunks}")
+        if ck["status"] not in _STATUSES:
+            raise ValueError(f"unknown status {ck['status']!r}")
+        if not isinstance(ck["integrator_status"], int):
+            raise ValueError("integrator_status is not an integer")
+        wall = float.fromhex(ck["wall_time_s"]) if isinstance(ck["wall_time_s"], str) else None
+        if wall is None or not math.isfinite(wall):
+            raise ValueError(f"wall_time_s = {ck['wall_time_s']!r} is not a hex float")
+        state = _decode_state(ck["state"], "checkpoint")
+        if ck["status"] == "completed" and nxt != n_chunks:
+            raise ValueError(f"status 'completed' but next_chunk = {nxt} of {n_chunks}")
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise CheckpointError(f"{p} is corrupt: {exc}. {fix}") from None
+    if ck["status"] in ("running", "completed") and nxt > 0:
+        side = _read_sidecar(Path(out_dir), nxt - 1)
+        if side["state"] != ck["state"]:
+            raise CheckpointError(f"{p} is corrupt: its integrator state differs from the state stored with "
+                                  f"part-{nxt - 1:06d}. {fix}")
+    return ck, state
+
+
+# --------------------------------------------------------------------------------------------
+# Repair
+# --------------------------------------------------------------------------------------------
+
+
+def repair_run(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, version: int,
+               times: np.ndarray, chunk_samples: int) -> str:
+    """Rewind a run to its last verified part; return a one-line description of what was done.
+
+    Finds the first part (in chunk order) that fails :func:`verify_parts` or whose manifest entry is
+    missing; moves it and every later part and manifest entry, ``timeseries.parquet`` and
+    ``summary.json`` into ``DIR/discarded/`` (nothing is deleted), and writes a checkpoint with the
+    state stored with the last good part (status ``running``; wall time kept). ``--resume`` then
+    re-integrates from there and reproduces the uninterrupted run bit-identically.
+    """
+    from fidelity.output import decode_integrator_state, encode_integrator_state, list_parts, write_json_atomic
+
+    out = Path(out_dir)
+    wall = "0x0.0p+0"
+    try:
+        with open(out / "checkpoint.json", encoding="utf-8") as fh:
+            old = json.load(fh)
+        if isinstance(old, dict) and isinstance(old.get("wall_time_s"), str):
+            float.fromhex(old["wall_time_s"])
+            wall = old["wall_time_s"]
+    except (OSError, ValueError, TypeError):
+        pass
+    good = 0
+    while good < n_chunks:
+        try:
+            _verify_one(out, good, times, chunk_samples, n_chunks)
+        except PartError:
+            break
+        good += 1
+    files = [p for p in list_parts(out) if int(p.stem.split("-")[1]) >= good]
+    files += [p for p in sorted((out / "parts").glob("part-*.json")) if int(p.stem.split("-")[1]) >= good]
+    files += [p for p in (out / "timeseries.parquet", out / "summary.json") if p.exists()]
+    moved = 0
+    if files:
+        dest = out / "discarded"
+        dest.mkdir(exist_ok=True)
+        for f in files:
+            shutil.move(str(f), str(dest / f.name))
+            moved += 1
+    if good == 0:
+        ck = out / "checkpoint.json"
+        if ck.exists():
+            shutil.move(str(ck), str(out / "discarded" / "checkpoint.json") if (out / "discarded").is_dir()
+                        else str(ck.with_name("checkpoint.json.discarded")))
+        return (f"no verified part: {moved} file(s) moved to {out / 'discarded'}; the run restarts from t = 0")
+    side = _read_sidecar(out, good - 1)
+    from mutual_potential.integrate import IntegratorState
+
+    state = decode_integrator_state(side["state"], IntegratorState)
+    write_json_atomic(out / "checkpoint.json", {
+        "checkpoint_version": version, "fingerprint": fingerprint, "next_chunk": good, "status": "running",
+        "integrator_status": 0, "message": "rewound by --repair", "wall_time_s": wall,
+        "t_s": float(state.t).hex(), "state": encode_integrator_state(state)})
+    return (f"kept parts 0..{good - 1} (verified), moved {moved} file(s) to {out / 'discarded'}; "
+            f"the run continues from t = {state.t:.9g} s")
+
+
+def _verify_one(out: Path, i: int, times, chunk_samples, n_chunks) -> None:
+    """verify_parts for the single part ``i`` (grid check as for an intermediate part unless it is
+    the run's last chunk)."""
+    from fidelity.output import part_path
+
+    d = _read_sidecar(out, i)
+    p = part_path(out, i)
+    if not p.is_file() or p.stat().st_size != d["bytes"] or file_sha256(p) != d["sha256"]:
+        raise PartError(f"part {p.name} is bad", i)
+    grid = times[i * chunk_samples:(i + 1) * chunk_samples]
+    if d["rows"] != grid.size or float.fromhex(d["t_first_s"]) != grid[0] \
+            or float.fromhex(d["t_last_s"]) != grid[-1]:
+        raise PartError(f"part {p.name} is not chunk {i}", i)
+    _decode_state(d["state"], p.name)
