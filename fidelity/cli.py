@@ -245,10 +245,22 @@ def main(argv=None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    import warnings
+
     from fidelity import signals
+    from fidelity.preflight import PlausibilityWarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, PlausibilityWarning):
+            print(f"fidelity: warning: {message}", file=sys.stderr)
+        else:
+            orig_show(message, category, filename, lineno, file, line)
 
     try:
-        with signals.handled():  # SIGTERM/SIGHUP take the Ctrl-C path (fidelity/signals.py)
+        with signals.handled(), warnings.catch_warnings():  # SIGTERM/SIGHUP take the Ctrl-C path
+            orig_show = warnings.showwarning
+            warnings.simplefilter("always", PlausibilityWarning)
+            warnings.showwarning = show                      # one plain line per plausibility warning
             return int(args.func(args) or 0)
     except ConfigError as exc:
         print(f"fidelity: error: {exc}", file=sys.stderr)

@@ -736,6 +736,8 @@ def load_scenario(name_or_path: str | os.PathLike) -> Scenario:
     text = str(name_or_path)
     p = Path(text).expanduser()
     if p.suffix == ".toml" or p.is_file() or os.sep in text:
+        if p.is_dir():
+            raise ConfigError("scenario", f"cannot read scenario '{text}': it is a directory, not a TOML file")
         if not p.is_file():
             raise ConfigError("scenario", f"scenario file not found: '{text}'")
         try:
