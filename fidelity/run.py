@@ -594,7 +594,10 @@ def iter_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
     ts = sample_times(run.duration_s, run.output_cadence_s)
     C = run.chunk_samples
     n_chunks = int(math.ceil(ts.size / C))
+    from fidelity import signals
+
     for i in range(first_chunk, n_chunks):
+        signals.check()  # [integrity] a SIGTERM/SIGHUP whose exception was swallowed stops the run here
         res = integrate_chunk(mdl, state, ts[i * C:(i + 1) * C], method=it.method, rtol=it.rtol, atol=it.atol,
                               max_steps=it.max_steps)
         state = res.state

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from typing import Iterator
 
-__all__ = ["Interrupted", "handled", "received", "signal_name"]
+__all__ = ["Interrupted", "handled", "received", "check", "signal_name"]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -52,10 +53,37 @@ def received() -> int | None:
     return _received[0] if _received else None
 
 
+_undelivered: list[int] = []
+
+
 def _handler(signum, frame):  # noqa: ARG001 - signal handler signature
     first_of_kind = signum not in _received
     _received.append(signum)
     if signum == signal.SIGINT or first_of_kind:
+        raise Interrupted(signum)
+
+
+def _unraisable(hook):
+    """sys.unraisablehook that remembers a swallowed :class:`Interrupted` for :func:`check`."""
+    def h(unraisable):
+        if isinstance(unraisable.exc_value, Interrupted):
+            _undelivered[:] = [unraisable.exc_value.signum]
+            return
+        hook(unraisable)
+    return h
+
+
+def check() -> None:
+    """Raise :class:`Interrupted` if a signal arrived whose exception may have been lost.
+
+    Python runs a signal handler wherever the main thread happens to be; when that is a callback
+    from C (numba's compiler calls back into Python through ctypes) the handler's exception is
+    reported to ``sys.unraisablehook`` and swallowed. Inside :func:`handled` that hook records it,
+    and the run driver calls this at every chunk boundary (fidelity.run.iter_chunks), so such a
+    signal still stops the run at the next chunk.
+    """
+    if _undelivered:
+        signum = _undelivered.pop()
         raise Interrupted(signum)
 
 
@@ -68,6 +96,7 @@ def handled() -> Iterator[None]:
     sigs = [signal.SIGINT, signal.SIGTERM] + ([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])
     old = {}
     del _received[:]
+    del _undelivered[:]
     for s in sigs:
         try:
             if signal.getsignal(s) is signal.SIG_IGN:  # respect nohup / a background job's ignored SIGINT
@@ -75,8 +104,11 @@ def handled() -> Iterator[None]:
             old[s] = signal.signal(s, _handler)
         except (ValueError, OSError):  # pragma: no cover - not settable here
             pass
+    old_hook = sys.unraisablehook
+    sys.unraisablehook = _unraisable(old_hook)
     try:
         yield
     finally:
+        sys.unraisablehook = old_hook
         for s, h in old.items():
             signal.signal(s, h)
