@@ -171,10 +171,6 @@ def _preflight_run(args):
     --order only with hifi; --out, --mcap, --rrd writable, distinct, not directories; output size."""
     from fidelity import preflight
 
-    if args.max_output_gb is not None:
-        if not args.max_output_gb > 0:
-            raise ConfigError("max-output-gb", f"must be > 0, got {args.max_output_gb!r}")
-        os.environ[preflight.ENV_MAX_OUTPUT] = repr(float(args.max_output_gb))
     if args.repair and not args.resume:
         raise ConfigError("repair", "--repair works with --resume DIR only")
     if args.resume:
@@ -248,7 +244,7 @@ def main(argv=None) -> int:
     import warnings
 
     from fidelity import signals
-    from fidelity.preflight import PlausibilityWarning
+    from fidelity.preflight import PlausibilityWarning, output_limit
 
     def show(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, PlausibilityWarning):
@@ -257,7 +253,8 @@ def main(argv=None) -> int:
             orig_show(message, category, filename, lineno, file, line)
 
     try:
-        with signals.handled(), warnings.catch_warnings():  # SIGTERM/SIGHUP take the Ctrl-C path
+        # SIGTERM/SIGHUP take the Ctrl-C path; --max-output-gb applies to this command only
+        with signals.handled(), warnings.catch_warnings(), output_limit(getattr(args, "max_output_gb", None)):
             orig_show = warnings.showwarning
             warnings.simplefilter("always", PlausibilityWarning)
             warnings.showwarning = show                      # one plain line per plausibility warning

@@ -19,6 +19,8 @@ Everything here runs before any integration and turns an OS-level problem into a
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import os
 import shutil
@@ -37,6 +39,7 @@ __all__ = [
     "check_distinct",
     "estimate_output",
     "max_output_bytes",
+    "output_limit",
     "check_output_size",
     "implausible",
     "warn_implausible",
@@ -142,8 +145,29 @@ def estimate_output(scenario: Scenario) -> tuple[int, int]:
     return n, n * BYTES_PER_SAMPLE
 
 
+_LIMIT_GB: contextvars.ContextVar = contextvars.ContextVar("max_output_gb", default=None)
+
+
+@contextlib.contextmanager
+def output_limit(gb: float | None):
+    """Within this block the output-size limit is ``gb`` gigabytes (``--max-output-gb``); None: unchanged."""
+    if gb is None:
+        yield
+        return
+    if not (isinstance(gb, (int, float)) and math.isfinite(gb) and gb > 0):
+        raise ConfigError("max-output-gb", f"must be a positive number, got {gb!r}")
+    tok = _LIMIT_GB.set(float(gb))
+    try:
+        yield
+    finally:
+        _LIMIT_GB.reset(tok)
+
+
 def max_output_bytes() -> float:
-    """The output-size limit [bytes]: ``FIDELITY_MAX_OUTPUT_GB`` (set by ``--max-output-gb``) or the default."""
+    """The output-size limit [bytes]: ``--max-output-gb`` (:func:`output_limit`), else the environment
+    variable ``FIDELITY_MAX_OUTPUT_GB``, else :data:`DEFAULT_MAX_OUTPUT_GB`."""
+    if _LIMIT_GB.get() is not None:
+        return _LIMIT_GB.get() * 1e9
     raw = os.environ.get(ENV_MAX_OUTPUT)
     if raw is None or raw == "":
         return DEFAULT_MAX_OUTPUT_GB * 1e9

@@ -435,7 +435,8 @@ def test_disk_full_on_a_real_small_filesystem(tmp_path):
         assert rc == 0, err
         assert read_parquet(d / "timeseries.parquet")["t_s"].size == 1801
     finally:
-        subprocess.run(["umount", str(mnt)], capture_output=True)
+        if subprocess.run(["umount", str(mnt)], capture_output=True).returncode:
+            subprocess.run(["umount", "-l", str(mnt)], capture_output=True)  # busy: detach lazily
 
 
 # ------------------------------------------------------------------------------------- item 6
