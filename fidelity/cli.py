@@ -311,8 +311,10 @@ def _os_error_message(args, exc: OSError) -> tuple[int, str]:
     base = f"{exc.strerror or exc}{where}"
     full = exc.errno in (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC))
     d = _run_dir(args)
-    if d is None or not (d / "run.json").is_file():
-        return 2, f"{base}; nothing was run"
+    if d is None:
+        return 2, base
+    if not (d / "run.json").is_file():
+        return 2, f"{base}; the run did not start"
     try:
         n = integrity.parts_expected(d)
         integrity.verify_parts(d, n)

@@ -21,7 +21,7 @@ can silently break that, and this module guards each of them (issue 10):
   :class:`CheckpointError` (exit code 2) and nothing on disk changes.
 
 :func:`repair_run` (``fidelity run --resume DIR --repair``) rewinds a run to its last verified part:
-it moves the bad part and everything after it into ``DIR/discarded/`` and rewrites the checkpoint
+it moves the bad part and everything after it into ``DIR/discarded/<UTC time>/`` and rewrites the checkpoint
 from the state stored with the last good part; resuming then re-integrates from there, bit-identical.
 
 All errors are :class:`fidelity.config.ConfigError` subclasses, so the CLI maps them to exit code 2.
@@ -35,6 +35,7 @@ import json
 import math
 import os
 import shutil
+import time
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
@@ -242,7 +243,7 @@ def _recovery(out: Path, i: int) -> str:
         return (f"Recover: restore it from a backup, or run 'fidelity run --resume {out} --repair' to discard "
                 "every part and start the integration again from t = 0 (bit-identical)")
     return (f"Recover: restore it from a backup, or run 'fidelity run --resume {out} --repair' to move "
-            f"part-{i:06d} and the later parts to {out / 'discarded'} and re-integrate from the end of "
+            f"part-{i:06d} and the later parts to {out / 'discarded'}/ and re-integrate from the end of "
             f"part-{i - 1:06d} (bit-identical)")
 
 
@@ -449,19 +450,21 @@ def repair_run(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, vers
     files = [p for p in list_parts(out) if int(p.stem.split("-")[1]) >= good]
     files += [p for p in sorted((out / "parts").glob("part-*.json")) if int(p.stem.split("-")[1]) >= good]
     files += [p for p in (out / "timeseries.parquet", out / "summary.json") if p.exists()]
-    moved = 0
+    if good == 0 and (out / "checkpoint.json").exists():
+        files.append(out / "checkpoint.json")
+    # one folder per repair (UTC time stamp), so a second repair never overwrites the first one's files
+    dest = out / "discarded" / time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    k = 1
+    while dest.exists():
+        dest = dest.with_name(f"{dest.name.split('.')[0]}.{k}")
+        k += 1
     if files:
-        dest = out / "discarded"
-        dest.mkdir(exist_ok=True)
+        dest.mkdir(parents=True)
         for f in files:
             shutil.move(str(f), str(dest / f.name))
-            moved += 1
+    moved = len(files)
     if good == 0:
-        ck = out / "checkpoint.json"
-        if ck.exists():
-            shutil.move(str(ck), str(out / "discarded" / "checkpoint.json") if (out / "discarded").is_dir()
-                        else str(ck.with_name("checkpoint.json.discarded")))
-        return (f"no verified part: {moved} file(s) moved to {out / 'discarded'}; the run restarts from t = 0")
+        return f"no verified part: {moved} file(s) moved to {dest}; the run restarts from t = 0"
     side = _read_sidecar(out, good - 1)
     from mutual_potential.integrate import IntegratorState
 
@@ -470,7 +473,7 @@ def repair_run(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, vers
         "checkpoint_version": version, "fingerprint": fingerprint, "next_chunk": good, "status": "running",
         "integrator_status": 0, "message": "rewound by --repair", "wall_time_s": wall,
         "t_s": float(state.t).hex(), "state": encode_integrator_state(state)})
-    return (f"kept parts 0..{good - 1} (verified), moved {moved} file(s) to {out / 'discarded'}; "
+    return (f"kept parts 0..{good - 1} (verified), moved {moved} file(s) to {dest if moved else '(none)'}; "
             f"the run continues from t = {state.t:.9g} s")
 
 

@@ -139,7 +139,8 @@ def _tmp_name(path: Path) -> Path:
     (0666 & ~umask: group-readable on a shared cluster with umask 002/022), not mkstemp's 0600."""
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        os.fchmod(fd, 0o666 & ~_umask())
+        if hasattr(os, "fchmod"):
+            os.fchmod(fd, 0o666 & ~_umask())
     finally:
         os.close(fd)
     return Path(name)

@@ -161,7 +161,7 @@ def test_missing_part_refused_before_integrating_then_repair(stopped, reference)
     assert snapshot(stopped) == before                      # nothing integrated, nothing consolidated
     rc, out, err = cli("run", "--resume", stopped, "--repair", "--quiet")
     assert rc == 0, err
-    assert "repair" in err and (stopped / "discarded" / "part-000002.parquet").is_file()
+    assert "repair" in err and len(list((stopped / "discarded").glob("*/part-000002.parquet"))) == 1
     assert_tables_equal(read_parquet(stopped / "timeseries.parquet"), reference)
 
 
