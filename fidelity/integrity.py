@@ -279,14 +279,14 @@ def verify_parts(out_dir: str | os.PathLike, n_parts: int, times: np.ndarray | N
         if d.get("t_first_s") is not None:
             rec += f", t = {float.fromhex(d['t_first_s']):.9g} .. {float.fromhex(d['t_last_s']):.9g} s"
         if not p.is_file():
-            raise PartError(f"part {p.name} is missing ({rec}); the run would have a gap. " + _recovery(out, i), i)
+            raise PartError(f"{p.name} is missing ({rec}); the run would have a gap. " + _recovery(out, i), i)
         size = p.stat().st_size
         if size != d["bytes"]:
-            raise PartError(f"part {p.name} is truncated or altered: {size} bytes, {d['bytes']} recorded "
+            raise PartError(f"{p.name} is truncated or altered: {size} bytes, {d['bytes']} recorded "
                             f"({rec}). " + _recovery(out, i), i)
         h = file_sha256(p)
         if h != d["sha256"]:
-            raise PartError(f"part {p.name} is altered: SHA-256 {h[:12]}... != recorded {d['sha256'][:12]}... "
+            raise PartError(f"{p.name} is altered: SHA-256 {h[:12]}... != recorded {d['sha256'][:12]}... "
                             f"({rec}). " + _recovery(out, i), i)
         if times is not None and chunk_samples is not None:
             grid = times[i * chunk_samples:(i + 1) * chunk_samples]
@@ -296,7 +296,7 @@ def verify_parts(out_dir: str | os.PathLike, n_parts: int, times: np.ndarray | N
                 ok = (float.fromhex(d["t_first_s"]) == grid[0]
                       and float.fromhex(d["t_last_s"]) == grid[d["rows"] - 1])
             if not ok:
-                raise PartError(f"part {p.name} does not hold chunk {i} of this run's sample grid ({rec}; "
+                raise PartError(f"{p.name} does not hold chunk {i} of this run's sample grid ({rec}; "
                                 f"expected {grid.size} rows from t = {grid[0]:.9g} s). " + _recovery(out, i), i)
         entries.append(d)
     return entries

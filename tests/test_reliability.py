@@ -205,6 +205,7 @@ _CORRUPT = {
     "binary": lambda b: bytes(range(256)) * 4,
     "empty": lambda b: b"",
     "bad-hex": lambda b: b.replace(b'"0x', b'"0xZZ', 1),
+    "bad-hex-state": None,
     "short-state": None,
     "nan-state": None,
     "other-run": None,
@@ -219,7 +220,9 @@ def test_corrupt_checkpoint_is_exit_2_and_changes_nothing(stopped, kind):
         p.write_bytes(_CORRUPT[kind](b))
     else:
         ck = json.loads(b)
-        if kind == "short-state":
+        if kind == "bad-hex-state":
+            ck["state"]["y"]["array"][0] = "0xZZ.8p+10"
+        elif kind == "short-state":
             ck["state"]["y"]["array"] = ck["state"]["y"]["array"][:7]
             ck["state"]["y"]["shape"] = [7]
         elif kind == "nan-state":
