@@ -203,6 +203,28 @@ def sidecar_path(out_dir: str | os.PathLike, index: int) -> Path:
     return Path(out_dir) / "parts" / f"part-{index:06d}.json"
 
 
+#: Files this process wrote or verified: resolved path -> (st_size, st_mtime_ns, st_ino, sha256). A part
+#: whose stat is unchanged is not hashed again (the final verification of a run that just wrote its
+#: parts costs a stat per part); any deletion, truncation, rewrite or replacement changes the stat.
+_VERIFIED: dict[str, tuple] = {}
+
+
+def _stat_key(p: Path) -> tuple:
+    st = p.stat()
+    return st.st_size, st.st_mtime_ns, st.st_ino
+
+
+def _sha_cached(p: Path, use_cache: bool = True) -> str:
+    key = str(p.resolve())
+    stat = _stat_key(p)
+    hit = _VERIFIED.get(key)
+    if use_cache and hit is not None and hit[:3] == stat:
+        return hit[3]
+    h = file_sha256(p)
+    _VERIFIED[key] = (*stat, h)
+    return h
+
+
 def record_part(out_dir: str | os.PathLike, index: int, table: Mapping[str, np.ndarray], state) -> None:
     """Write the manifest entry of the part file just written for chunk ``index``.
 
@@ -217,7 +239,7 @@ def record_part(out_dir: str | os.PathLike, index: int, table: Mapping[str, np.n
     write_json_atomic(sidecar_path(out_dir, index), {
         "sidecar_version": SIDECAR_VERSION, "index": int(index), "file": p.name, "rows": int(t.size),
         "t_first_s": float(t[0]).hex() if t.size else None, "t_last_s": float(t[-1]).hex() if t.size else None,
-        "bytes": p.stat().st_size, "sha256": file_sha256(p), "state": encode_integrator_state(state)})
+        "bytes": p.stat().st_size, "sha256": _sha_cached(p, use_cache=False), "state": encode_integrator_state(state)})
 
 
 def _read_sidecar(out: Path, i: int) -> dict:
@@ -260,13 +282,15 @@ def parts_expected(out_dir: str | os.PathLike) -> int:
 
 
 def verify_parts(out_dir: str | os.PathLike, n_parts: int, times: np.ndarray | None = None,
-                 chunk_samples: int | None = None) -> list[dict]:
+                 chunk_samples: int | None = None, trust_own_writes: bool = False) -> list[dict]:
     """Check parts 0..n_parts-1 of a run; return their manifest entries.
 
     Each part must exist, have its manifest entry, the recorded byte size and SHA-256, and (with
     ``times`` = the run's sample grid and ``chunk_samples``) hold exactly its chunk's samples: rows
     = the chunk's share of the grid (fewer only for the last part of a failed run), first and last
     time on the grid. Raises :class:`PartError` for the first bad part, naming it and the recovery.
+    ``trust_own_writes``: a part this process wrote or hashed, whose size, mtime and inode are
+    unchanged since, is not hashed again (used before consolidating a run that just wrote its parts).
     """
     from fidelity.output import part_path
 
@@ -284,7 +308,7 @@ def verify_parts(out_dir: str | os.PathLike, n_parts: int, times: np.ndarray | N
         if size != d["bytes"]:
             raise PartError(f"{p.name} is truncated or altered: {size} bytes, {d['bytes']} recorded "
                             f"({rec}). " + _recovery(out, i), i)
-        h = file_sha256(p)
+        h = _sha_cached(p, use_cache=trust_own_writes)
         if h != d["sha256"]:
             raise PartError(f"{p.name} is altered: SHA-256 {h[:12]}... != recorded {d['sha256'][:12]}... "
                             f"({rec}). " + _recovery(out, i), i)

@@ -664,7 +664,7 @@ def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: i
     ts = sample_times(sc.run.duration_s, sc.run.output_cadence_s)
     if out is not None:
         n_parts = integrity.parts_expected(out)  # [integrity] verify every part before consolidating
-        integrity.verify_parts(out, n_parts, ts, sc.run.chunk_samples)
+        integrity.verify_parts(out, n_parts, ts, sc.run.chunk_samples, trust_own_writes=True)
         table = consolidate_parts(out, n_parts)
     else:
         table = concat_tables(tables or [])
