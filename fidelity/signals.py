@@ -112,3 +112,5 @@ def handled() -> Iterator[None]:
         sys.unraisablehook = old_hook
         for s, h in old.items():
             signal.signal(s, h)
+        del _received[:]
+        del _undelivered[:]

@@ -6,7 +6,6 @@ samples, 7 chunks). Exit codes are checked through the real command line in a su
 process boundary matters (signals, disk full, corrupt files), otherwise through ``fidelity.cli.main``.
 """
 
-import errno
 import json
 import os
 import signal
@@ -20,7 +19,7 @@ import pytest
 
 from fidelity import integrity
 from fidelity.cli import main
-from fidelity.config import MAX_RTOL, ConfigError, load_scenario
+from fidelity.config import MAX_RTOL, load_scenario
 from fidelity.output import COLUMNS, read_parquet
 from fidelity.run import RunStopped, resume_run, run_scenario
 
