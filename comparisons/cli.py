@@ -1,11 +1,14 @@
 """``fidelity compare`` (entry point ``fidelity.commands: compare = comparisons.cli:register_compare``).
 
 ``fidelity compare <scenario|file.toml> [--years Y | --days D] [--order N] [--out DIR] [--set k=v ...]
-[--no-rrd] [--no-mcap] [--initial-from hifi|simple] [--quiet]``
+[--no-rrd] [--no-mcap] [--initial-from hifi|simple] [--budget] [--ensemble M [--ensemble-seed S]
+[--ensemble-perturbation RAD] [--scheduler ADDR | --workers N]] [--quiet]``
 
 Runs the simple and the hifi model from one initial state (comparisons.compare), writes
 ``compare.rrd``, ``compare.mcap``, the PNG figures and ``report.md``/``report.json`` into DIR, and prints
-the verdict and where the files are. Without ``--years``/``--days`` the length is
+the verdict and where the files are. ``--budget`` adds the error budget of every verdict check
+(comparisons.budget), ``--ensemble M`` the ensemble comparison of a chaotic secondary
+(comparisons.ensemble). Without ``--years``/``--days`` the length is
 :data:`DEFAULT_YEARS` (about a minute on a laptop-class machine), not the scenario's 5 years; give
 ``--years 5`` for the paper's comparison. Exit codes as ``fidelity run``: 0 done (whatever the
 verdict), 2 bad input, 3 an integration failure, 130 interrupted (files kept and readable).
@@ -47,6 +50,19 @@ def register_compare(subparsers) -> None:
                         "'each': every model from its own equilibrium + the same impact (the paper's set-up)")
     p.add_argument("--mcap-compression", choices=("none", "lz4", "zstd"), default="none",
                    help="MCAP chunk compression (default none: cheapest to write, see bench/bench_compare.py)")
+    p.add_argument("--budget", action="store_true",
+                   help="error budget of every verdict check: rerun each model at a 10x tighter tolerance and "
+                        "hifi at order N+2; says whether each simple-hifi difference is resolved")
+    p.add_argument("--ensemble", type=int, metavar="M",
+                   help="run M >= 4 members per model with tiny attitude perturbations of the secondary and "
+                        "compare distributions (tumbling secondaries); Lyapunov time in the report")
+    p.add_argument("--ensemble-seed", type=int, default=None,
+                   help="seed of the ensemble's perturbation axes and bootstrap (default 20230801)")
+    p.add_argument("--ensemble-perturbation", type=float, default=None, metavar="RAD",
+                   help="attitude perturbation of the members [rad] (default 1e-6)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="dask.distributed scheduler for the ensemble members (default: local process pool)")
+    p.add_argument("--workers", type=int, help="processes of the local pool for the ensemble (default: CPUs)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_cmd_compare)
 
@@ -69,10 +85,22 @@ def _cmd_compare(args) -> int:
             return ProgressBar()
     print(f"fidelity compare: {scenario.name}, {scenario.run.duration_s / 31557600.0:.4g} yr, hifi order "
           f"{scenario.hifi.order}, output in {out}", file=sys.stderr)
+    from fidelity.config import ConfigError
+
+    if args.ensemble is None and any(x is not None for x in (args.ensemble_seed, args.ensemble_perturbation,
+                                                               args.scheduler, args.workers)):
+        raise ConfigError("ensemble", "--ensemble-seed, --ensemble-perturbation, --scheduler and --workers "
+                          "need --ensemble M")
+    if args.scheduler is not None and args.workers is not None:
+        raise ConfigError("workers", "--workers applies to the local process pool, not to --scheduler")
+    eo = {k: v for k, v in (("seed", args.ensemble_seed), ("perturbation_rad", args.ensemble_perturbation),
+                            ("scheduler", args.scheduler), ("workers", args.workers)) if v is not None}
+    eo["progress"] = not args.quiet
     try:
         res = run_compare(scenario, out, mcap=not args.no_mcap, rrd=not args.no_rrd, initial_from=args.initial_from,
                           progress_factory=factory,
-                          mcap_compression=None if args.mcap_compression == "none" else args.mcap_compression)
+                          mcap_compression=None if args.mcap_compression == "none" else args.mcap_compression,
+                          budget=args.budget, ensemble=args.ensemble, ensemble_options=eo)
     except KeyboardInterrupt:
         print(f"fidelity compare: interrupted; recordings closed and readable in {out} "
               f"(every sample so far)", file=sys.stderr)
@@ -80,10 +108,17 @@ def _cmd_compare(args) -> int:
         return 130
     v = res.verdict
     if v is not None:
-        print(f"verdict       : {v['overall'].upper()} (thresholds v{v['thresholds_version']})")
+        from .budget import check_line
+
+        mode = f", ensemble of {res.ensemble['members']} per model" if v.get("mode") == "ensemble" else ""
+        print(f"verdict       : {v['overall'].upper()} (thresholds v{v['thresholds_version']}{mode})")
         for c in v["checks"]:
-            tag = {True: "pass", False: "FAIL", None: "n/a "}[c["passed"]]
-            print(f"  [{tag}] {c['name']:<28s} |diff| = {c['value']:.4g} {c['unit']} (limit {c['limit']:.4g})")
+            print(check_line(c))
+        for key in ("budget", "tumbling"):
+            if (v.get(key) or {}).get("note"):
+                print(f"  {key}: {v[key]['note']}")
+        if res.ensemble is not None:
+            print(f"  ensemble: {res.ensemble['horizon']}")
     print(f"status        : {res.status}; wall time {res.wall_time_s:.1f} s (recording {res.record_time_s:.1f} s)")
     _print_files(out, res)
     return res.exit_code

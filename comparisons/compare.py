@@ -79,6 +79,8 @@ class CompareResult:
     wall_time_s: float
     initial_state: dict = field(default_factory=dict)
     record_time_s: float = 0.0
+    budget: dict | None = None
+    ensemble: dict | None = None
 
     @property
     def exit_code(self) -> int:
@@ -138,7 +140,8 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
                 progress_factory: Callable[[str], Any] | None = None, window_s: float | None = None,
                 thresholds_path=None, model_options: dict | None = None,
                 mcap_state_encoding: str = "protobuf", mcap_compression: str | None = None, chunk_hook: Callable[[str, Any], None] | None = None,
-                write_parquet: bool = True) -> CompareResult:
+                write_parquet: bool = True, budget: bool = False, ensemble: int | None = None,
+                ensemble_options: dict | None = None) -> CompareResult:
     """Run ``models`` (two) on ``scenario`` from one initial state and write the comparison.
 
     Parameters
@@ -167,6 +170,11 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     chunk_hook : ``hook(label, ChunkInfo)`` after every chunk (tests: interruption).
     write_parquet : also write each model's ``timeseries.parquet`` + ``summary.json`` into
         ``out_dir/<label>/``.
+    budget : also compute the error budget of every verdict check (comparisons.budget: reruns at a
+        10x tighter tolerance and, for hifi, at order N+2).
+    ensemble : M >= 4: also run M perturbed members per model and let their distributions decide
+        the verdict (comparisons.ensemble); ``ensemble_options``: ``seed``, ``perturbation_rad``,
+        ``workers``, ``scheduler``, ``executor``, ``progress`` (see ensemble.run_ensemble).
 
     Returns
     -------
@@ -181,6 +189,10 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     if scenario.run.duration_s is None:
         raise ConfigError("run.years", "the run length is not set (run.years or run.days, or --years/--days)")
     labels = _labels(models)
+    if ensemble is not None:
+        from .ensemble import validate_options
+
+        validate_options(ensemble, ensemble_options)  # bad input before any work
     out = Path(out_dir)
     _check_out(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -311,9 +323,29 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     t = align(tables)
     met = M.compare_metrics(t, tables, ref_E, window_s=window_s)
     ver = M.verdict(met, thresholds)
+    from . import budget as _budget  # error budget and ensemble: hooks only, the code is in their modules
+
+    bud = (_budget.compute_budget(scenario, results, dict(zip(labels, models)), thresholds, met["duration_s"],
+                                  window_s=window_s, model_options=model_options, progress_factory=progress_factory)
+           if budget and status == "completed" else None)
+    _budget.annotate_verdict(ver, bud, labels)
+    _budget.tumbling_note(ver, met, thresholds, ensemble)
+    ens = None
+    if ensemble is not None and status == "completed":
+        from . import ensemble as _ens
+
+        eo = dict(ensemble_options or {})
+        ens = _ens.run_ensemble(
+            scenario, out, dict(zip(labels, models)), {lab: r.setup.y0 for lab, r in results.items()},
+            members=ensemble, thresholds_path=thresholds_path, window_s=window_s, duration_s=met["duration_s"],
+            model_options=model_options, rate_scale_rad_s=results[labels[-1]].setup.sync_rate,
+            main_values={lab: _budget.check_values(_budget.per_model_metrics(r.table["t_s"], r.table, window_s,
+                                                                              met["duration_s"]), thresholds)
+                         for lab, r in results.items()}, **eo)
+        ver = _ens.ensemble_verdict(ver, ens, thresholds, labels)
     result = CompareResult(labels=labels, results=results, t=t, tables=tables, metrics=met, verdict=ver,
                            files=files, status=status, wall_time_s=wall, initial_state=init,
-                           record_time_s=record_time)
+                           record_time_s=record_time, budget=bud, ensemble=ens)
     if figures:
         from . import plots
 

@@ -47,6 +47,8 @@ def write_reports(out_dir, scenario, result, *, models: dict, reference_energies
         "wall_time_s": result.wall_time_s,
         "record_time_s": result.record_time_s,
         "verdict": result.verdict,
+        "budget": getattr(result, "budget", None),
+        "ensemble": getattr(result, "ensemble", None),
         "metrics": result.metrics,
         "files": dict(result.files),
     }
@@ -85,18 +87,19 @@ def markdown(doc: dict) -> str:
     L.append("")
     L.append("## Verdict")
     L.append("")
-    L.append(f"| check | metric | {a} | {b} | abs. difference | limit | result |")
-    L.append("|---|---|---|---|---|---|---|")
-    for c in ver["checks"]:
-        res = {True: "pass", False: "**FAIL**", None: "not assessed"}[c["passed"]]
-        if c["not_assessed_reason"]:
-            res += f" ({c['not_assessed_reason']})"
-        L.append(f"| {c['name']} | `{c['metric']}` [{c['unit']}] | {_f(c[a])} | {_f(c[b])} | {_f(c['value'])} | "
-                 f"{_f(c['limit'])} | {res} |")
+    from .budget import verdict_table_md
+    from .ensemble import markdown_section
+
+    if ver.get("mode") == "ensemble":
+        L.append(f"Decided by the ensemble ({ver['rule']}); single-trajectory verdict: "
+                 f"{ver['deterministic']['overall']}.")
+        L.append("")
+    L.extend(verdict_table_md(ver, a, b))
     L.append("")
     for c in ver["checks"]:
         L.append(f"* **{c['name']}**: {c['reason']}")
     L.append("")
+    L.extend(markdown_section(doc))
     L.append("## 1-2-3 Euler angles (note §E.6)")
     L.append("")
     L.append("Amplitude = max |θ| over the first / last year (note §E.7); damping = fits of the windowed "

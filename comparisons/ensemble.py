@@ -1,0 +1,735 @@
+"""Ensembles for chaotic (tumbling) secondaries: ``fidelity compare --ensemble M``.
+
+A tumbling secondary is chaotic (Meyer+23 §6.3): two trajectories from states that differ by far
+less than anything known about the real system separate exponentially, so after a few Lyapunov
+times a single simple-vs-hifi pair compares two *samples* of the dynamics, not two models. The
+ensemble compares the *distributions* instead.
+
+Members
+-------
+``M`` members per model (M >= 4) start from the comparison's common initial state (equilibrium +
+impact). Member 0 is that state unchanged (it reproduces the comparison's own run, checked and
+recorded as ``member0_matches_main``). Member k >= 1 has the secondary's attitude rotated by a
+small angle ``delta`` (default :data:`DEFAULT_PERTURBATION_RAD` = 1e-6 rad) about a random axis fixed
+in the secondary's body frame, ``q_B' = q_B (x) (cos(delta/2), sin(delta/2) u_k)``; the body-frame
+spin and everything else are unchanged. Member k of both models starts from the same perturbed
+state (one common state per member). Why the attitude and why 1e-6 rad:
+
+* the secondary's attitude at the impact is the least constrained part of the state and the one
+  the chaos lives in (the attitude of an elongated body whose libration couples to the orbit);
+* 1e-6 rad is far below any physical knowledge of Dimorphos' attitude, so every member is an
+  equally valid realisation of "the" initial state;
+* it is 1e6 times the integration tolerance (rtol = 3e-13, the per-step relative error), so the
+  divergence measured is that of the dynamics, not of round-off, and it leaves
+  ln(0.1 / 1e-6) = 11.5 e-folds of exponential growth before the 0.1-rad end of the linear regime,
+  enough to fit a Lyapunov exponent.
+
+The axes ``u_k`` come from ``numpy.random.default_rng(seed)`` (normal deviates normalised), drawn in
+the parent before any member runs, so an ensemble is reproducible from ``(seed, M, delta)``,
+recorded in report.json. The members run through the resumable sweep executor
+(comparisons.sweep: a local process pool by default, a dask.distributed scheduler with
+``--scheduler``); the store is ``<out>/ensemble/`` (rerunning the same command resumes it). With a
+remote scheduler, the working directory (meshes) must be reachable by the workers.
+
+Statistics (per metric; the verdict metrics of ``[compare.checks.*]`` and a few more)
+-------------------------------------------------------------------------------------
+* **median** of the members and its 95 % **percentile-bootstrap** interval (``n_boot`` = 10000
+  resamples with replacement; seeded from the ensemble seed);
+* the **difference of the medians** (hifi - simple) and its 95 % bootstrap interval (the two groups
+  resampled independently) and bootstrap standard error;
+* a **two-sample test**: Mann–Whitney U, two-sided (``scipy.stats.mannwhitneyu``; exact for
+  small samples without ties). Chosen over Kolmogorov–Smirnov because the verdict is about a shift
+  of the typical value (the median), which is what the rank-sum test is built for and most
+  powerful against at M = 4..10; it needs no normality (metric distributions of chaotic runs are
+  skewed). Its smallest attainable p-value is 2/C(2M, M) (0.0022 at M = 6).
+
+Lyapunov time
+-------------
+For each model, the separation of member k >= 1 from member 0 in the secondary's phase space,
+
+    d_k(t) = sqrt( angle(q_B,k, q_B,0)^2 + (|w_B,k - w_B,0|_N / n)^2 )   [rad],
+
+(rotation angle between the two attitudes, 2 atan2(|vec(q_0* q_k)|, |w(q_0* q_k)|), plus the
+difference of the inertial spin vectors in units of the synchronous rate n), starts at
+``d_k(0) = delta``. :func:`lyapunov_fit` fits ``ln d`` (median over members at each sample) against
+t over the exponential phase: from the first time the separation has grown by 30 % of the way (in
+ln) from ``delta`` to ``d_hi = 0.1 rad`` (past the initial transient, when the perturbation has
+aligned with the unstable direction) to the first time it reaches ``d_hi`` (end of the linear
+regime; two unrelated attitudes are O(1) rad apart). The slope is the largest Lyapunov exponent
+lambda, the Lyapunov time ``T_L = 1/lambda``. Regular (non-chaotic) motion separates only
+polynomially (phase shear: linearly in t), so the fit is accepted as exponential only if the
+log-log slope of the same window, p = d ln d / d ln t, exceeds 2 (an exponential phase of G
+e-folds starting at t ~ 0 has p ~ 0.6 G ~ 5-7 here); otherwise ``lyapunov_time_s = None`` with the
+reason. The predictability horizon ``t(d_hi)``, measured directly, says how long trajectory-level
+comparison is meaningful: an initial uncertainty eps grows to 0.1 rad after ~ T_L ln(0.1/eps).
+
+Verdict with an ensemble (a-priori rule)
+----------------------------------------
+For each ``[compare.checks.*]`` check (same metric, same thresholds): with ``D`` = median(hifi) -
+median(simple), the check **passes** when ``|D| <= L``, ``L = max(rel |median(simple)|, abs,
+sigma * s)`` (each term only where the check has it), ``s = max(bootstrap standard error of D,
+combined fit standard error of the members' medians)`` — the same rule as the single-trajectory
+verdict with the ensemble's own spread standing in for the fit error (the larger of the two, since
+the member spread already contains the fit scatter). No check is "not assessed": the
+``max_tumble_deg`` and ``min_years`` gates exist because a single trajectory cannot tell a
+systematic damping from chaotic or short-run scatter; the ensemble measures that scatter. A
+difference is **resolved** when the 95 % interval of ``D`` excludes 0 (and, with ``--budget``, also
+exceeds 3x the combined numerical/truncation uncertainty). The overall verdict is "fail" if any
+check fails, else "pass". Members whose integration fails are reported and left out; with fewer
+than 4 completed members in a model every check fails (too few to form a distribution).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from . import budget as B
+
+__all__ = [
+    "MIN_MEMBERS",
+    "DEFAULT_SEED",
+    "DEFAULT_PERTURBATION_RAD",
+    "D_HI_RAD",
+    "N_BOOT",
+    "EXTRA_METRICS",
+    "bootstrap_median",
+    "bootstrap_diff_medians",
+    "two_sample_test",
+    "attitude_angle",
+    "phase_separation",
+    "lyapunov_fit",
+    "perturb_attitude",
+    "member_axes",
+    "kept_indices",
+    "ensemble_member",
+    "validate_options",
+    "run_ensemble",
+    "ensemble_verdict",
+    "markdown_section",
+]
+
+#: Smallest ensemble: with fewer members per model there is no distribution to speak of (the
+#: Mann–Whitney test at M = 3 cannot reach p < 0.1).
+MIN_MEMBERS = 4
+#: Default seed of the perturbation axes and of the bootstrap (recorded in report.json).
+DEFAULT_SEED = 20230801
+#: Default attitude perturbation [rad] (module docstring).
+DEFAULT_PERTURBATION_RAD = 1.0e-6
+#: Upper end of the exponential (linear-regime) phase of the separation [rad].
+D_HI_RAD = 0.1
+#: Fraction (in ln) of the way from delta to D_HI_RAD at which the fit window starts.
+LO_FRACTION = 0.3
+#: Log-log slope above which the divergence is faster than any polynomial (regular) growth.
+P_CRIT = 2.0
+#: Bootstrap resamples.
+N_BOOT = 10000
+#: Samples per member kept for the divergence (half log-spaced, half uniform in the index).
+KEEP = 4000
+#: Metrics reported in addition to the verdict checks (name -> "group:key" as in thresholds).
+EXTRA_METRICS = {
+    "theta1_first_year_max": ("angles.theta1:first_year_max_deg", "deg"),
+    "theta2_first_year_max": ("angles.theta2:first_year_max_deg", "deg"),
+    "theta3_last_year_max": ("angles.theta3:last_year_max_deg", "deg"),
+    "free_energy_trend": ("energies.energy_free_J:slope_J_per_yr", "J/yr"),
+}
+
+
+# --------------------------------------------------------------------------------------------
+# Statistics
+# --------------------------------------------------------------------------------------------
+
+
+def _as_sample(x, name: str) -> np.ndarray:
+    x = np.asarray(x, float).reshape(-1)
+    if x.size < 1 or not np.all(np.isfinite(x)):
+        raise ValueError(f"{name}: need a non-empty sample of finite values, got {x!r}")
+    return x
+
+
+def bootstrap_median(x, *, n_boot: int = N_BOOT, rng=None, level: float = 0.95) -> dict:
+    """Median of ``x`` and its percentile-bootstrap interval.
+
+    ``n_boot`` resamples of size n with replacement; the interval is the ``(1-level)/2`` and
+    ``(1+level)/2`` quantiles of the resampled medians (Efron & Tibshirani 1993, §13.3).
+
+    Returns ``{"median", "ci95": [lo, hi], "se" (std of the bootstrap medians), "n", "values"}``.
+    """
+    x = _as_sample(x, "bootstrap_median")
+    rng = np.random.default_rng(rng)
+    bm = np.median(x[rng.integers(0, x.size, size=(int(n_boot), x.size))], axis=1)
+    q = (1.0 - level) / 2.0
+    lo, hi = np.quantile(bm, [q, 1.0 - q])
+    return {"median": float(np.median(x)), "ci95": [float(lo), float(hi)], "se": float(np.std(bm, ddof=1)),
+            "n": int(x.size), "values": [float(v) for v in x]}
+
+
+def bootstrap_diff_medians(xa, xb, *, n_boot: int = N_BOOT, rng=None, level: float = 0.95) -> dict:
+    """``median(xb) - median(xa)`` with its percentile-bootstrap interval and standard error (the
+    two samples resampled independently, each with replacement at its own size)."""
+    xa = _as_sample(xa, "bootstrap_diff_medians (first sample)")
+    xb = _as_sample(xb, "bootstrap_diff_medians (second sample)")
+    rng = np.random.default_rng(rng)
+    ma = np.median(xa[rng.integers(0, xa.size, size=(int(n_boot), xa.size))], axis=1)
+    mb = np.median(xb[rng.integers(0, xb.size, size=(int(n_boot), xb.size))], axis=1)
+    d = mb - ma
+    q = (1.0 - level) / 2.0
+    lo, hi = np.quantile(d, [q, 1.0 - q])
+    return {"diff": float(np.median(xb) - np.median(xa)), "ci95": [float(lo), float(hi)],
+            "se": float(np.std(d, ddof=1))}
+
+
+def two_sample_test(xa, xb) -> dict:
+    """Two-sided Mann–Whitney U test of ``xa`` vs ``xb`` (scipy.stats.mannwhitneyu, method "auto":
+    exact without ties for small samples). Two identical constant samples give p = 1."""
+    from scipy import stats
+
+    xa = _as_sample(xa, "two_sample_test (first sample)")
+    xb = _as_sample(xb, "two_sample_test (second sample)")
+    if np.all(xa == xa[0]) and np.all(xb == xa[0]):
+        return {"test": "mann-whitney-u two-sided", "statistic": float(xa.size * xb.size / 2.0), "p_value": 1.0}
+    r = stats.mannwhitneyu(xb, xa, alternative="two-sided", method="auto")
+    return {"test": "mann-whitney-u two-sided", "statistic": float(r.statistic), "p_value": float(r.pvalue)}
+
+
+# --------------------------------------------------------------------------------------------
+# Divergence and Lyapunov time
+# --------------------------------------------------------------------------------------------
+
+
+def attitude_angle(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Rotation angle [rad] between attitudes q0 and q1 ((n, 4) scalar-first unit quaternions,
+    body -> N): the angle of ``q0* (x) q1``, ``2 atan2(|vec|, |w|)`` (accurate for small angles,
+    in [0, pi])."""
+    q0 = np.asarray(q0, float).reshape(-1, 4)
+    q1 = np.asarray(q1, float).reshape(-1, 4)
+    w0, v0 = q0[:, 0], q0[:, 1:]
+    w1, v1 = q1[:, 0], q1[:, 1:]
+    # conj(q0) (x) q1 = (w0 w1 + v0.v1, w0 v1 - w1 v0 - v0 x v1)
+    w = w0 * w1 + np.sum(v0 * v1, axis=1)
+    v = w0[:, None] * v1 - w1[:, None] * v0 - np.cross(v0, v1)
+    return 2.0 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w))
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R(q) v for rows (unit q): v + 2 w (u x v) + 2 u x (u x v)."""
+    w, u = q[:, :1], q[:, 1:]
+    uv = np.cross(u, v)
+    return v + 2.0 * w * uv + 2.0 * np.cross(u, uv)
+
+
+def phase_separation(qB0, wB0, qB1, wB1, rate_scale_rad_s: float) -> np.ndarray:
+    """Separation [rad] of two secondary states (module docstring): attitude angle and the
+    difference of the inertial spin vectors ``R(q) w_B`` over ``rate_scale_rad_s`` (the synchronous
+    rate n), combined in quadrature. ``qB*``: (n, 4); ``wB*``: (n, 3) body-frame rates [rad/s]."""
+    qB0, qB1 = np.asarray(qB0, float).reshape(-1, 4), np.asarray(qB1, float).reshape(-1, 4)
+    dw = _rotate(qB1, np.asarray(wB1, float).reshape(-1, 3)) - _rotate(qB0, np.asarray(wB0, float).reshape(-1, 3))
+    return np.hypot(attitude_angle(qB0, qB1), np.linalg.norm(dw, axis=1) / float(rate_scale_rad_s))
+
+
+def lyapunov_fit(t, d, *, d0: float | None = None, d_hi: float = D_HI_RAD, lo_fraction: float = LO_FRACTION,
+                 p_crit: float = P_CRIT) -> dict:
+    """Largest Lyapunov exponent from the divergence of nearby trajectories (module docstring).
+
+    Parameters
+    ----------
+    t : (n,) times [s], increasing, t[0] = 0 (the perturbation time).
+    d : (K, n) separations of K perturbed trajectories from a reference (any consistent unit).
+    d0 : initial separation (default: median of d[:, 0]).
+    d_hi : separation at the end of the exponential (linear-regime) phase.
+    lo_fraction : the fit starts once ln d has covered this fraction of ln(d_hi / d0).
+    p_crit : minimum log-log slope for the growth to count as exponential.
+
+    Returns
+    -------
+    dict: ``status`` ("exponential" | "polynomial" | "not-detected" | "too-few-points"),
+    ``lambda_per_s`` and its standard error (spread of the per-member slopes / sqrt(K)),
+    ``lyapunov_time_s`` (1/lambda, None unless exponential), ``window_s`` [t_lo, t_hi],
+    ``loglog_slope`` p, ``horizon_s`` (first time the median separation reaches d_hi, None if never),
+    ``lower_bound_s`` (when not detected: T_L >= T / ln(max d / d0) for pure exponential growth),
+    ``d0``, ``d_hi``, ``n_members``, ``n_points``.
+    """
+    t = np.asarray(t, float).reshape(-1)
+    d = np.atleast_2d(np.asarray(d, float))
+    if d.shape[1] != t.size:
+        raise ValueError(f"lyapunov_fit: d has {d.shape[1]} columns for {t.size} times")
+    if t.size < 3 or not np.all(np.diff(t) > 0):
+        raise ValueError("lyapunov_fit: need >= 3 increasing times")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        L = np.median(np.log(np.where(d > 0, d, np.nan)), axis=0)
+    ok = np.isfinite(L)
+    ln0 = math.log(d0) if d0 is not None else float(L[0])
+    lnhi = math.log(d_hi)
+    out = {"d0": math.exp(ln0), "d_hi": d_hi, "n_members": int(d.shape[0]), "lambda_per_s": None,
+           "se_lambda_per_s": None, "lyapunov_time_s": None, "window_s": None, "loglog_slope": None,
+           "horizon_s": None, "lower_bound_s": None, "n_points": 0, "method":
+           f"OLS of median ln d vs t from ln d0 + {lo_fraction:g} ln(d_hi/d0) to d_hi = {d_hi:g}"}
+    if not lnhi > ln0:
+        raise ValueError(f"lyapunov_fit: d_hi = {d_hi} must exceed the initial separation {math.exp(ln0)}")
+    reach = np.flatnonzero(ok & (L >= lnhi))
+    if reach.size:
+        out["horizon_s"] = float(t[reach[0]])
+    lnlo = ln0 + lo_fraction * (lnhi - ln0)
+    start = np.flatnonzero(ok & (L >= lnlo))
+    if start.size == 0:
+        growth = float(np.nanmax(L) - ln0) if np.any(ok) else 0.0
+        out["status"] = "not-detected"
+        out["lower_bound_s"] = float(t[-1] / growth) if growth > 0 else None
+        out["reason"] = (f"the median separation grew by {math.exp(max(growth, 0.0)):.3g}x in {t[-1]:.4g} s, "
+                         f"less than to the start of the fit window ({math.exp(lnlo - ln0):.3g}x)")
+        return out
+    i0 = int(start[0])
+    i1 = int(reach[0]) if reach.size and reach[0] > i0 else t.size - 1
+    sel = np.arange(i0, i1 + 1)
+    sel = sel[ok[sel]]
+    out["n_points"] = int(sel.size)
+    if sel.size < 5:
+        out["status"] = "too-few-points"
+        out["reason"] = f"only {sel.size} samples in the exponential window (need 5)"
+        return out
+    ts, Ls = t[sel], L[sel]
+    lam, _ = np.polyfit(ts, Ls, 1)
+    per = []
+    for k in range(d.shape[0]):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lk = np.log(d[k, sel])
+        m = np.isfinite(lk)
+        if m.sum() >= 5:
+            per.append(np.polyfit(ts[m], lk[m], 1)[0])
+    se = float(np.std(per, ddof=1) / math.sqrt(len(per))) if len(per) > 1 else None
+    out["window_s"] = [float(ts[0]), float(ts[-1])]
+    out["lambda_per_s"] = float(lam)
+    out["se_lambda_per_s"] = se
+    out["per_member_lambda_per_s"] = [float(v) for v in per]
+    pos = ts > 0
+    p = float(np.polyfit(np.log(ts[pos]), Ls[pos], 1)[0]) if pos.sum() >= 5 else math.nan
+    out["loglog_slope"] = p
+    if lam > 0 and math.isfinite(p) and p > p_crit:
+        out["status"] = "exponential"
+        out["lyapunov_time_s"] = float(1.0 / lam)
+        if not reach.size:
+            out["note"] = "the separation had not reached d_hi by the end of the run (fit up to the end)"
+    else:
+        out["status"] = "polynomial"
+        out["reason"] = (f"the separation grows like t^{p:.3g} (log-log slope <= {p_crit:g}): regular, "
+                         "not exponential divergence")
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Members
+# --------------------------------------------------------------------------------------------
+
+
+def member_axes(seed: int, members: int) -> list:
+    """Unit perturbation axes (secondary body frame) of members 1..M-1 (member 0: none), from
+    ``numpy.random.default_rng(seed)`` normal deviates, normalised."""
+    rng = np.random.default_rng(int(seed))
+    g = rng.standard_normal((max(int(members) - 1, 0), 3))
+    return [None] + [list(v / np.linalg.norm(v)) for v in g]
+
+
+def perturb_attitude(y, angle_rad: float, axis_body) -> np.ndarray:
+    """State ``y`` (20,) with the secondary's attitude rotated by ``angle_rad`` about the unit
+    ``axis_body`` (secondary body frame): ``q_B' = q_B (x) (cos(a/2), sin(a/2) u)``, normalised."""
+    from mutual_potential.kernels.frames import quat_mult
+    from mutual_potential.state import QB
+
+    y = np.array(y, dtype=np.float64)
+    if axis_body is None or angle_rad == 0.0:
+        return y
+    u = np.asarray(axis_body, float)
+    u = u / np.linalg.norm(u)
+    h = 0.5 * float(angle_rad)
+    dq = np.array([math.cos(h), *(math.sin(h) * u)])
+    q = quat_mult(np.ascontiguousarray(y[QB]), dq)
+    y[QB] = q / np.linalg.norm(q)
+    return y
+
+
+def kept_indices(n: int, keep: int = KEEP) -> np.ndarray:
+    """Sample indices kept for the divergence of a run of ``n`` samples: index 0, ``keep/2``
+    log-spaced and ``keep/2`` uniformly spaced indices (the early exponential phase is resolved
+    finely and the whole run uniformly)."""
+    n = int(n)
+    if n <= keep:
+        return np.arange(n)
+    g = np.unique(np.round(np.geomspace(1, n - 1, keep // 2)).astype(np.int64))
+    u = np.unique(np.round(np.linspace(0, n - 1, keep // 2)).astype(np.int64))
+    return np.unique(np.concatenate([[0], g, u]))
+
+
+_CACHE: dict = {}
+
+
+def _cached_setup(point: Mapping):
+    """(Setup, Model) of a member's scenario and model, built once per worker process and reused
+    by every member it runs (density, bodies, integrals, expansion tables)."""
+    import json
+
+    from fidelity.config import parse_scenario
+    from fidelity.setup import build_setup
+
+    key = (json.dumps(point["scenario"], sort_keys=True), point["model"],
+           json.dumps(point.get("model_options") or {}, sort_keys=True))
+    if key not in _CACHE:
+        sc = parse_scenario(point["scenario"], source=point.get("source", "<ensemble>"),
+                            base_dir=point.get("base_dir", "."))
+        _CACHE.clear()  # one (scenario, model) at a time is all an ensemble needs
+        _CACHE[key] = build_setup(sc, point["model"], model_options=point.get("model_options") or None)
+    return _CACHE[key]
+
+
+def ensemble_member(point: dict) -> dict:
+    """Sweep point function: integrate one member and return its metrics and kept samples.
+
+    ``point``: ``scenario`` (Scenario.to_dict()), ``source``, ``base_dir``, ``model``,
+    ``model_options``, ``member``, ``y0`` (20 floats, the common state), ``perturbation``
+    ({"angle_rad", "axis_body"}), ``window_s``, ``duration_s``, ``thresholds_path``, ``keep``.
+    """
+    import dataclasses
+
+    setup, mdl = _cached_setup(point)
+    pert = point["perturbation"]
+    y = perturb_attitude(point["y0"], float(pert["angle_rad"]), pert["axis_body"])
+    setup = dataclasses.replace(setup, y0=y)
+    table, status, message, wall = B.integrate_setup(setup, mdl)
+    t = np.asarray(table["t_s"], float)
+    from . import metrics as M
+
+    thr = M.load_thresholds(point.get("thresholds_path"))
+    vals, extra = None, None
+    if t.size > 1:
+        pm = B.per_model_metrics(t, table, point.get("window_s"), point.get("duration_s"))
+        vals = B.check_values(pm, thr)
+        extra = {k: B.metric_value(pm, m) for k, (m, _) in EXTRA_METRICS.items()}
+    idx = kept_indices(t.size, int(point.get("keep", KEEP)))
+    q = np.column_stack([table[f"qB_{c}"][idx] for c in "wxyz"])
+    w = np.column_stack([table[f"wB_{c}"][idx] for c in "xyz"])
+    return {"status": status, "message": message, "n_samples": int(t.size), "wall_s": wall,
+            "checks": vals, "extra": extra, "y0": y.tolist(),
+            "samples": {"index": idx.tolist(), "t_s": t[idx].tolist(), "qB": q.ravel().tolist(),
+                        "wB": w.ravel().tolist()}}
+
+
+# --------------------------------------------------------------------------------------------
+# The ensemble
+# --------------------------------------------------------------------------------------------
+
+
+_OPTIONS = ("seed", "perturbation_rad", "workers", "scheduler", "executor", "progress", "n_boot")
+
+
+def validate_options(members, options: Mapping | None) -> None:
+    """Check ``--ensemble M`` and its options before any work starts (ConfigError naming the field)."""
+    from fidelity.config import ConfigError
+
+    if isinstance(members, bool) or not isinstance(members, int) or members < MIN_MEMBERS:
+        raise ConfigError("ensemble", f"an ensemble needs at least {MIN_MEMBERS} members per model, got {members!r}")
+    o = dict(options or {})
+    bad = sorted(set(o) - set(_OPTIONS))
+    if bad:
+        raise ConfigError("ensemble", f"unknown ensemble option(s) {bad} (known: {list(_OPTIONS)})")
+    d = o.get("perturbation_rad", DEFAULT_PERTURBATION_RAD)
+    try:
+        ok = 0.0 < float(d) < 1e-2
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ConfigError("ensemble_perturbation", f"the attitude perturbation must be a number in (0, 1e-2) rad, "
+                          f"got {d!r}: small against any physical knowledge of the attitude, large against round-off")
+    seed = o.get("seed", DEFAULT_SEED)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError("ensemble_seed", f"the ensemble seed must be a non-negative int, got {seed!r}")
+    w = o.get("workers")
+    if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 1):
+        raise ConfigError("workers", f"must be a positive int, got {w!r}")
+
+
+def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: int, seed: int = DEFAULT_SEED,
+                 perturbation_rad: float = DEFAULT_PERTURBATION_RAD, thresholds_path=None,
+                 window_s: float | None = None, duration_s: float | None = None, model_options: dict | None = None,
+                 rate_scale_rad_s: float, workers: int | None = None, scheduler: str | None = None,
+                 executor=None, progress: bool = True, main_values: Mapping | None = None,
+                 n_boot: int = N_BOOT) -> dict:
+    """Run ``members`` members per model through comparisons.sweep and summarise (module docstring).
+
+    Parameters
+    ----------
+    scenario : the comparison's Scenario; out_dir : the comparison's directory (store in
+        ``out_dir/ensemble``); models : {label: model}, baseline first; y0 : (20,) common state, or
+        {label: (20,)} (``initial_from="each"``: every model from its own state).
+    members : M >= :data:`MIN_MEMBERS`; seed : perturbation axes and bootstrap seed;
+    perturbation_rad : attitude perturbation delta [rad] (0 < delta < 1e-2).
+    rate_scale_rad_s : n, the spin-rate scale of the separation [rad/s] (the synchronous rate).
+    workers / scheduler / executor : as comparisons.sweep.run_sweep.
+    main_values : {label: check_values of the comparison's own run} (member-0 consistency check).
+
+    Returns
+    -------
+    dict: the report.json ``ensemble`` section.
+    """
+    from . import metrics as M
+    from .sweep import run_sweep
+
+    validate_options(members, {"perturbation_rad": perturbation_rad, "seed": seed, "workers": workers,
+                               "scheduler": scheduler, "executor": executor})
+    thr = M.load_thresholds(thresholds_path)
+    axes = member_axes(seed, members)
+    sc_dict = scenario.to_dict()
+    y0s = {lab: [float(v) for v in np.asarray(y0[lab] if isinstance(y0, Mapping) else y0, float)] for lab in models}
+    points = []
+    for lab, model in models.items():
+        for k in range(members):
+            points.append({"label": lab, "model": model, "model_options": model_options or {}, "member": k,
+                           "scenario": sc_dict, "source": scenario.source, "base_dir": str(scenario.base_dir),
+                           "y0": y0s[lab], "perturbation": {"kind": "attitude", "angle_rad": 0.0 if k == 0 else
+                                                      float(perturbation_rad), "axis_body": axes[k]},
+                           "window_s": window_s, "duration_s": duration_s,
+                           "thresholds_path": None if thresholds_path is None else str(thresholds_path),
+                           "keep": KEEP})
+    store = Path(out_dir) / "ensemble"
+    t0 = time.monotonic()
+    sw = run_sweep(points, ensemble_member, store, workers=workers, scheduler=scheduler, executor=executor,
+                   progress=progress)
+    wall = time.monotonic() - t0
+    recs = {(r.params["label"], r.params["member"]): r for r in sw.records}
+    labels = list(models)
+    out: dict[str, Any] = {
+        "members": members, "seed": int(seed), "n_boot": int(n_boot),
+        "perturbation": {"kind": "attitude of the secondary", "angle_rad": float(perturbation_rad),
+                         "axes_body": axes, "rule": "q_B' = q_B (x) (cos(delta/2), sin(delta/2) u_k); member 0 "
+                         "unperturbed; member k of every model starts from the same state"},
+        "executor": "dask " + scheduler if scheduler else ("given executor" if executor is not None else
+                                                           "local process pool"),
+        "store": str(store), "wall_time_s": wall, "interrupted": sw.interrupted, "stop_reason": sw.stop_reason,
+        "runs": {}, "lyapunov_time_s": {}, "lyapunov": {}, "metrics": {},
+    }
+    done = {}
+    for lab in labels:
+        ok, failed = [], []
+        for k in range(members):
+            r = recs[(lab, k)]
+            if r.status == "done" and r.result["status"] == "completed":
+                ok.append(k)
+            else:
+                why = (r.error or {}).get("message") if r.status != "done" else r.result.get("message")
+                failed.append({"member": k, "status": r.status if r.status != "done" else r.result["status"],
+                               "message": why})
+        done[lab] = ok
+        out["runs"][lab] = {"model": models[lab], "completed": ok, "failed": failed,
+                            "wall_time_s": [recs[(lab, k)].duration_s for k in range(members)]}
+    # member 0 must reproduce the comparison's own run (same state, grid and integrator)
+    if main_values is not None:
+        out["member0_matches_main"] = {
+            lab: bool(0 in done[lab] and all(_same(recs[(lab, 0)].result["checks"][n]["value"],
+                                                   main_values[lab][n]["value"]) for n in thr["checks"]))
+            for lab in labels}
+    # divergence: members k >= 1 against member 0 at the kept samples
+    for lab in labels:
+        if 0 not in done[lab] or len(done[lab]) < 2:
+            out["lyapunov"][lab] = {"status": "not-computed", "reason": "member 0 or all perturbed members failed"}
+            out["lyapunov_time_s"][lab] = None
+            continue
+        s0 = recs[(lab, 0)].result["samples"]
+        n = len(s0["index"])
+        t = np.asarray(s0["t_s"], float)
+        q0 = np.asarray(s0["qB"], float).reshape(n, 4)
+        w0 = np.asarray(s0["wB"], float).reshape(n, 3)
+        ds = []
+        for k in done[lab]:
+            if k == 0:
+                continue
+            s = recs[(lab, k)].result["samples"]
+            if s["index"] != s0["index"]:
+                continue
+            ds.append(phase_separation(q0, w0, np.asarray(s["qB"], float).reshape(n, 4),
+                                       np.asarray(s["wB"], float).reshape(n, 3), rate_scale_rad_s))
+        if t.size < 3 or not ds:
+            out["lyapunov"][lab] = {"status": "not-computed", "reason": "too few samples"}
+            out["lyapunov_time_s"][lab] = None
+            continue
+        fit = lyapunov_fit(t, np.array(ds), d0=float(perturbation_rad))
+        out["lyapunov"][lab] = fit
+        out["lyapunov_time_s"][lab] = fit["lyapunov_time_s"]
+    out["separation_scale"] = {"rate_scale_rad_s": float(rate_scale_rad_s), "d_hi_rad": D_HI_RAD}
+    # distributions
+    rng = np.random.default_rng([int(seed), 1])
+    a, b = labels
+    names = [(n, c["metric"], c["unit"], True) for n, c in thr["checks"].items()] + \
+            [(n, m, u, False) for n, (m, u) in EXTRA_METRICS.items()]
+    for name, metric, unit, is_check in names:
+        vals, ses = {}, {}
+        for lab in labels:
+            res = [recs[(lab, k)].result for k in done[lab]]
+            if is_check:
+                vals[lab] = [r["checks"][name]["value"] for r in res]
+                ses[lab] = [r["checks"][name]["se"] for r in res if r["checks"][name]["se"] is not None]
+            else:
+                vals[lab] = [r["extra"][name] for r in res]
+        entry: dict[str, Any] = {"metric": metric, "unit": unit, "verdict_check": is_check}
+        fin = {lab: [v for v in vals[lab] if math.isfinite(v)] for lab in labels}
+        if min(len(fin[lab]) for lab in labels) >= 1:
+            for lab in labels:
+                entry[lab] = bootstrap_median(fin[lab], n_boot=n_boot, rng=rng)
+                if ses.get(lab):
+                    entry[lab]["median_fit_se"] = float(np.median(ses[lab]))
+            dm = bootstrap_diff_medians(fin[a], fin[b], n_boot=n_boot, rng=rng)
+            entry["diff_median"] = dm["diff"]
+            entry["diff_ci95"] = dm["ci95"]
+            entry["diff_se"] = dm["se"]
+            tt = two_sample_test(fin[a], fin[b])
+            entry["p_value"] = tt["p_value"]
+            entry["test"] = tt["test"]
+            entry["U"] = tt["statistic"]
+        else:
+            entry.update({a: None, b: None, "diff_ci95": None, "p_value": None})
+        entry["n"] = {lab: len(fin[lab]) for lab in labels}
+        out["metrics"][name] = entry
+    out["horizon"] = _horizon_text(out, labels)
+    return out
+
+
+def _same(x: float, y: float) -> bool:
+    """Bit-equal floats (NaN equals NaN)."""
+    return x == y or (math.isnan(x) and math.isnan(y))
+
+
+def _horizon_text(ens: Mapping, labels) -> str:
+    parts = []
+    for lab in labels:
+        f = ens["lyapunov"].get(lab, {})
+        st = f.get("status")
+        if st == "exponential":
+            hz = f.get("horizon_s")
+            parts.append(f"{lab}: Lyapunov time {f['lyapunov_time_s'] / 86400:.3g} d; a {f['d0']:.1g} rad attitude "
+                         f"perturbation reaches {f['d_hi']:g} rad after "
+                         + (f"{hz / 86400:.3g} d" if hz is not None else "more than the run"))
+        elif st == "not-detected":
+            lb = f.get("lower_bound_s")
+            parts.append(f"{lab}: no exponential divergence detected"
+                         + (f" (Lyapunov time > {lb / 86400:.3g} d)" if lb else ""))
+        else:
+            parts.append(f"{lab}: {st}" + (f" ({f.get('reason')})" if f.get("reason") else ""))
+    return ("; ".join(parts) + ". Trajectory-level (sample-by-sample) comparison is meaningful only well within "
+            "these horizons; beyond them the ensemble distributions decide. An initial uncertainty eps grows to "
+            "0.1 rad after about T_L ln(0.1 rad / eps).")
+
+
+def ensemble_verdict(verdict: dict, ens: Mapping, thresholds: Mapping, labels: Sequence[str]) -> dict:
+    """The verdict decided by the ensemble (module docstring rule); the single-trajectory checks are
+    kept under ``deterministic``. Budget fields of the deterministic checks are carried over."""
+    a, b = labels
+    det = {c["name"]: c for c in verdict["checks"]}
+    checks = []
+    enough = all(len(ens["runs"][lab]["completed"]) >= MIN_MEMBERS for lab in labels)
+    for name, c in thresholds["checks"].items():
+        e = ens["metrics"][name]
+        dc = det.get(name, {})
+        if not enough or e.get(a) is None:
+            ma = mb = D = value = limit = math.nan
+            limits, s, passed = {}, math.nan, False
+            why = f"fewer than {MIN_MEMBERS} completed members in a model: no distribution to compare"
+        else:
+            ma, mb = e[a]["median"], e[b]["median"]
+            D = mb - ma
+            value = abs(D)
+            limits = {}
+            if "rel" in c:
+                limits["rel"] = float(c["rel"]) * abs(ma)
+            if "abs" in c:
+                limits["abs"] = float(c["abs"])
+            fit_se = math.hypot(e[a].get("median_fit_se", 0.0), e[b].get("median_fit_se", 0.0))
+            s = max(float(e["diff_se"]), fit_se)
+            if "sigma" in c and math.isfinite(s):
+                limits["sigma"] = float(c["sigma"]) * s
+            limit = max(limits.values())
+            passed = bool(value <= limit)
+            why = None
+        ci = e.get("diff_ci95")
+        resolved = None if ci is None else bool(not (ci[0] <= 0.0 <= ci[1]))
+        if resolved is not None and dc.get("combined_uncertainty") is not None:
+            resolved = resolved and bool(abs(D) > B.RESOLVE_FACTOR * dc["combined_uncertainty"])
+        checks.append({
+            "name": name, "metric": c["metric"], "unit": c["unit"], a: ma, b: mb, "value": value, "limit": limit,
+            "limits": limits, "combined_se": s, "passed": passed, "not_assessed_reason": None,
+            "fail_reason": why, "reason": " ".join(str(c["reason"]).split()),
+            "difference": D, "numerical_uncertainty": dc.get("numerical_uncertainty"),
+            "truncation_uncertainty": dc.get("truncation_uncertainty"),
+            "combined_uncertainty": dc.get("combined_uncertainty"), "resolved": resolved,
+            "result": "pass" if passed else "fail",
+            "ensemble": {"diff_ci95": ci, "p_value": e.get("p_value"), "diff_se": e.get("diff_se"),
+                         "n": e.get("n")},
+        })
+    overall = "fail" if any(not c["passed"] for c in checks) else "pass"
+    rule = ("ensemble of %d members per model: pass when |median(%s) - median(%s)| <= max(rel |median(%s)|, abs, "
+            "sigma max(bootstrap se, fit se)) with the [compare] thresholds; resolved when the 95 %% bootstrap "
+            "interval of the difference excludes 0" % (ens["members"], b, a, a))
+    return {"overall": overall, "mode": "ensemble", "rule": rule, "thresholds_version": verdict["thresholds_version"],
+            "thresholds_file": verdict.get("thresholds_file"), "checks": checks,
+            "deterministic": {"overall": verdict["overall"], "checks": verdict["checks"]},
+            "budget": verdict.get("budget"), "tumbling": verdict.get("tumbling")}
+
+
+# --------------------------------------------------------------------------------------------
+# Report
+# --------------------------------------------------------------------------------------------
+
+
+def markdown_section(doc: Mapping) -> list[str]:
+    """Markdown lines of the ensemble section of report.md."""
+    ens = doc.get("ensemble")
+    if not ens:
+        return []
+    labels = list(doc["models"])
+    a, b = labels
+    f = B._f
+    p = ens["perturbation"]
+    L = ["## Ensemble", ""]
+    L.append(f"{ens['members']} members per model (member 0 = the common state; members 1..{ens['members'] - 1}: "
+             f"secondary attitude rotated by {p['angle_rad']:.3g} rad about random body axes, seed {ens['seed']}); "
+             f"{ens['executor']}, {ens['wall_time_s']:.1f} s. Store: `{Path(ens['store']).name}/`.")
+    if ens.get("member0_matches_main") is not None:
+        L.append(f"Member 0 reproduces the comparison's own run: {ens['member0_matches_main']}.")
+    for lab in labels:
+        r = ens["runs"][lab]
+        if r["failed"]:
+            L.append(f"* `{lab}`: {len(r['failed'])} member(s) failed: " +
+                     "; ".join(f"#{x['member']} {x['status']} ({x['message']})" for x in r["failed"]))
+    L.append("")
+    L.append("### Lyapunov time (divergence of the members, secondary attitude + spin)")
+    L.append("")
+    L.append("| model | status | Lyapunov time [d] | λ [1/d] | fit window [d] | log-log slope | horizon (δ → 0.1 rad) [d] |")
+    L.append("|---|---|---|---|---|---|---|")
+    for lab in labels:
+        fl = ens["lyapunov"][lab]
+        lt = fl.get("lyapunov_time_s")
+        lam = fl.get("lambda_per_s")
+        win = fl.get("window_s")
+        hz = fl.get("horizon_s")
+        L.append(f"| {lab} | {fl.get('status')} | {f(None if lt is None else lt / 86400)} | "
+                 f"{f(None if lam is None else lam * 86400)} | "
+                 f"{'–' if not win else f'{win[0] / 86400:.3g}–{win[1] / 86400:.3g}'} | {f(fl.get('loglog_slope'), '.3g')} | "
+                 f"{f(None if hz is None else hz / 86400)} |")
+    L.append("")
+    L.append(ens["horizon"])
+    L.append("")
+    L.append("### Distributions (median [95 % bootstrap interval])")
+    L.append("")
+    L.append(f"| metric | unit | {a} | {b} | median difference [95 % CI] | Mann–Whitney p |")
+    L.append("|---|---|---|---|---|---|")
+    for name, e in ens["metrics"].items():
+        if e.get(a) is None:
+            L.append(f"| {name} | {e['unit']} | – | – | – | – |")
+            continue
+        ci = e["diff_ci95"]
+        L.append(f"| {name}{' (verdict)' if e['verdict_check'] else ''} | {e['unit']} | "
+                 f"{f(e[a]['median'])} [{f(e[a]['ci95'][0])}, {f(e[a]['ci95'][1])}] | "
+                 f"{f(e[b]['median'])} [{f(e[b]['ci95'][0])}, {f(e[b]['ci95'][1])}] | "
+                 f"{f(e['diff_median'])} [{f(ci[0])}, {f(ci[1])}] | {f(e['p_value'], '.3g')} |")
+    L.append("")
+    return L
