@@ -557,6 +557,7 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
         out["lyapunov"][lab] = fit
         out["lyapunov_time_s"][lab] = fit["lyapunov_time_s"]
     out["separation_scale"] = {"rate_scale_rad_s": float(rate_scale_rad_s), "d_hi_rad": D_HI_RAD}
+    out["model_separation"] = _model_separation(recs, labels, done, rate_scale_rad_s)
     # distributions
     rng = np.random.default_rng([int(seed), 1])
     a, b = labels
@@ -594,6 +595,31 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
     return out
 
 
+def _model_separation(recs, labels, done, rate_scale_rad_s: float) -> dict | None:
+    """Separation of the two models' member-0 trajectories (the comparison's own pair, one common
+    state): when it first reaches D_HI_RAD [s] and its value at a few times. The models differ
+    from t = 0 (the primary's figure), so this is the horizon of sample-by-sample model comparison."""
+    a, b = labels
+    if 0 not in done[a] or 0 not in done[b]:
+        return None
+    sa, sb = recs[(a, 0)].result["samples"], recs[(b, 0)].result["samples"]
+    n = min(len(sa["index"]), len(sb["index"]))
+    if n < 2 or sa["index"][:n] != sb["index"][:n]:
+        return None
+    t = np.asarray(sa["t_s"][:n], float)
+    d = phase_separation(np.asarray(sa["qB"], float).reshape(-1, 4)[:n], np.asarray(sa["wB"], float).reshape(-1, 3)[:n],
+                         np.asarray(sb["qB"], float).reshape(-1, 4)[:n], np.asarray(sb["wB"], float).reshape(-1, 3)[:n],
+                         rate_scale_rad_s)
+    hit = np.flatnonzero(d >= D_HI_RAD)
+    marks = {}
+    for days in (1.0, 10.0, 100.0):
+        k = np.searchsorted(t, days * 86400.0)
+        if k < t.size:
+            marks[f"{days:g}d"] = float(d[k])
+    return {"reaches_d_hi_s": float(t[hit[0]]) if hit.size else None, "d_hi_rad": D_HI_RAD,
+            "separation_rad_at": marks}
+
+
 def _same(x: float, y: float) -> bool:
     """Bit-equal floats (NaN equals NaN)."""
     return x == y or (math.isnan(x) and math.isnan(y))
@@ -615,6 +641,10 @@ def _horizon_text(ens: Mapping, labels) -> str:
                          + (f" (Lyapunov time > {lb / 86400:.3g} d)" if lb else ""))
         else:
             parts.append(f"{lab}: {st}" + (f" ({f.get('reason')})" if f.get("reason") else ""))
+    ms = ens.get("model_separation") or {}
+    if ms.get("reaches_d_hi_s") is not None:
+        parts.append(f"the {labels[0]} and {labels[1]} trajectories from the common state are "
+                     f"{ms['d_hi_rad']:g} rad apart after {ms['reaches_d_hi_s'] / 86400:.3g} d")
     return ("; ".join(parts) + ". Trajectory-level (sample-by-sample) comparison is meaningful only well within "
             "these horizons; beyond them the ensemble distributions decide. An initial uncertainty eps grows to "
             "0.1 rad after about T_L ln(0.1 rad / eps).")
