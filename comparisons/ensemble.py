@@ -102,6 +102,7 @@ __all__ = [
     "two_sample_test",
     "attitude_angle",
     "phase_separation",
+    "libration_attitude_angle",
     "lyapunov_fit",
     "perturb_attitude",
     "member_axes",
@@ -410,10 +411,12 @@ def ensemble_member(point: dict) -> dict:
     idx = kept_indices(t.size, int(point.get("keep", KEEP)))
     q = np.column_stack([table[f"qB_{c}"][idx] for c in "wxyz"])
     w = np.column_stack([table[f"wB_{c}"][idx] for c in "xyz"])
+    r = np.column_stack([table[f"r{c}_m"][idx] for c in "xyz"])
+    v = np.column_stack([table[f"v{c}_m_s"][idx] for c in "xyz"])
     return {"status": status, "message": message, "n_samples": int(t.size), "wall_s": wall,
             "checks": vals, "extra": extra, "y0": y.tolist(),
             "samples": {"index": idx.tolist(), "t_s": t[idx].tolist(), "qB": q.ravel().tolist(),
-                        "wB": w.ravel().tolist()}}
+                        "wB": w.ravel().tolist(), "R": r.ravel().tolist(), "V": v.ravel().tolist()}}
 
 
 # --------------------------------------------------------------------------------------------
@@ -595,29 +598,52 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
     return out
 
 
-def _model_separation(recs, labels, done, rate_scale_rad_s: float) -> dict | None:
-    """Separation of the two models' member-0 trajectories (the comparison's own pair, one common
-    state): when it first reaches D_HI_RAD [s] and its value at a few times. The models differ
-    from t = 0 (the primary's figure), so this is the horizon of sample-by-sample model comparison."""
+def libration_attitude_angle(R_a, V_a, q_a, R_b, V_b, q_b) -> np.ndarray:
+    """Rotation angle [rad] between two secondaries' attitudes, each taken relative to its own
+    synchronous frame O (note §E.6; mutual_potential.kernels.frames.synchronous_frame): the angle of
+    ``(O_a R(q_a))^T (O_b R(q_b))``. This is what the libration (Euler) angles compare, free of
+    their gimbal singularity and of the drift of the orbital phase between two runs whose mean
+    motions differ. Rows: R [m], V [m/s] (N), q (scalar-first, body -> N)."""
+    from mutual_potential.kernels.frames import quat_to_dcm, synchronous_frame
+
+    R_a, V_a, q_a, R_b, V_b, q_b = (np.ascontiguousarray(np.asarray(x, float)) for x in (R_a, V_a, q_a, R_b, V_b, q_b))
+    out = np.empty(R_a.shape[0])
+    for i in range(out.size):
+        Ma = synchronous_frame(R_a[i], V_a[i], 1.0) @ quat_to_dcm(q_a[i])
+        Mb = synchronous_frame(R_b[i], V_b[i], 1.0) @ quat_to_dcm(q_b[i])
+        c = 0.5 * (np.trace(Ma.T @ Mb) - 1.0)
+        out[i] = math.acos(min(1.0, max(-1.0, c)))
+    return out
+
+
+def _model_separation(recs, labels, done, rate_scale_rad_s: float = 0.0) -> dict | None:
+    """Libration-attitude difference of the two models' member-0 trajectories (the comparison's own
+    pair, one common state; :func:`libration_attitude_angle`): when it first reaches D_HI_RAD [s]
+    and its value at a few times. The models differ from t = 0 (the primary's figure), so this is
+    the horizon of sample-by-sample comparison of the two models' libration."""
     a, b = labels
     if 0 not in done[a] or 0 not in done[b]:
         return None
     sa, sb = recs[(a, 0)].result["samples"], recs[(b, 0)].result["samples"]
     n = min(len(sa["index"]), len(sb["index"]))
-    if n < 2 or sa["index"][:n] != sb["index"][:n]:
+    if n < 2 or sa["index"][:n] != sb["index"][:n] or "R" not in sa or "R" not in sb:
         return None
     t = np.asarray(sa["t_s"][:n], float)
-    d = phase_separation(np.asarray(sa["qB"], float).reshape(-1, 4)[:n], np.asarray(sa["wB"], float).reshape(-1, 3)[:n],
-                         np.asarray(sb["qB"], float).reshape(-1, 4)[:n], np.asarray(sb["wB"], float).reshape(-1, 3)[:n],
-                         rate_scale_rad_s)
+
+    def arr(s, k, w):
+        return np.asarray(s[k], float).reshape(-1, w)[:n]
+
+    d = libration_attitude_angle(arr(sa, "R", 3), arr(sa, "V", 3), arr(sa, "qB", 4),
+                                 arr(sb, "R", 3), arr(sb, "V", 3), arr(sb, "qB", 4))
     hit = np.flatnonzero(d >= D_HI_RAD)
     marks = {}
     for days in (1.0, 10.0, 100.0):
         k = np.searchsorted(t, days * 86400.0)
         if k < t.size:
             marks[f"{days:g}d"] = float(d[k])
-    return {"reaches_d_hi_s": float(t[hit[0]]) if hit.size else None, "d_hi_rad": D_HI_RAD,
-            "separation_rad_at": marks}
+    return {"measure": "rotation angle between the secondaries' attitudes relative to their synchronous frames",
+            "reaches_d_hi_s": float(t[hit[0]]) if hit.size else None, "d_hi_rad": D_HI_RAD,
+            "max_rad": float(np.max(d)), "separation_rad_at": marks}
 
 
 def _same(x: float, y: float) -> bool:
@@ -643,8 +669,10 @@ def _horizon_text(ens: Mapping, labels) -> str:
             parts.append(f"{lab}: {st}" + (f" ({f.get('reason')})" if f.get("reason") else ""))
     ms = ens.get("model_separation") or {}
     if ms.get("reaches_d_hi_s") is not None:
-        parts.append(f"the {labels[0]} and {labels[1]} trajectories from the common state are "
+        parts.append(f"the {labels[0]} and {labels[1]} libration attitudes from the common state are "
                      f"{ms['d_hi_rad']:g} rad apart after {ms['reaches_d_hi_s'] / 86400:.3g} d")
+    elif ms:
+        parts.append(f"the {labels[0]} and {labels[1]} libration attitudes stay within {ms['max_rad']:.3g} rad")
     return ("; ".join(parts) + ". Trajectory-level (sample-by-sample) comparison is meaningful only well within "
             "these horizons; beyond them the ensemble distributions decide. An initial uncertainty eps grows to "
             "0.1 rad after about T_L ln(0.1 rad / eps).")

@@ -248,6 +248,7 @@ def test_ensemble_report_entries(unstable_ensemble):
         assert 2.0 / 70.0 - 1e-12 <= m["p_value"] <= 1.0  # smallest exact two-sided p at 4 vs 4
     # member 0 is the comparison's own state: bit-identical metrics
     assert ens["member0_matches_main"] == {"simple": True, "hifi": True}
+    assert ens["model_separation"]["max_rad"] > 0  # the models differ (primary figure) from t = 0
     v = rep["verdict"]
     assert v["mode"] == "ensemble" and v["overall"] in ("pass", "fail")
     assert all(c["result"] in ("pass", "fail") for c in v["checks"])  # nothing "not assessed"
@@ -289,3 +290,23 @@ def test_ensemble_bad_input_before_work(tmp_path, capsys):
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
     assert main(["compare", "didymos-unstable", "--days", "1", "--workers", "2", "--out", str(tmp_path / "c")]) == 2
     assert "need --ensemble" in capsys.readouterr().err
+
+
+def test_libration_attitude_angle_ignores_orbital_phase():
+    """Two secondaries locked to their orbits at different orbital phases (same libration): angle 0;
+    a 0.2 rad extra yaw of one of them: angle 0.2 (the synchronous frame removes the orbit phase)."""
+    from mutual_potential.kernels.frames import dcm_to_quat
+
+    def state(phase, yaw):
+        R = 1200.0 * np.array([math.cos(phase), math.sin(phase), 0.0])
+        V = 0.17 * np.array([-math.sin(phase), math.cos(phase), 0.0])
+        ang = phase + math.pi + yaw  # body x toward the primary, plus the libration yaw
+        C = np.array([[math.cos(ang), -math.sin(ang), 0.0], [math.sin(ang), math.cos(ang), 0.0], [0, 0, 1.0]])
+        return R, V, dcm_to_quat(C)
+
+    Ra, Va, qa = state(0.3, 0.05)
+    Rb, Vb, qb = state(2.1, 0.05)
+    Rc, Vc, qc = state(2.1, 0.25)
+    d = E.libration_attitude_angle([Ra, Ra], [Va, Va], [qa, qa], [Rb, Rc], [Vb, Vc], [qb, qc])
+    assert d[0] == pytest.approx(0.0, abs=2e-8)   # arccos form: sqrt(eps) floor
+    assert d[1] == pytest.approx(0.2, rel=1e-9)
