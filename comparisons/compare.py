@@ -341,7 +341,9 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
             model_options=model_options, rate_scale_rad_s=results[labels[-1]].setup.sync_rate,
             main_values={lab: _budget.check_values(_budget.per_model_metrics(r.table["t_s"], r.table, window_s,
                                                                               met["duration_s"]), thresholds)
-                         for lab, r in results.items()}, **eo)
+                         for lab, r in results.items()}, figure=figures, **eo)
+        if ens.get("figure"):
+            files["ensemble_divergence_png"] = ens["figure"]
         ver = _ens.ensemble_verdict(ver, ens, thresholds, labels)
     result = CompareResult(labels=labels, results=results, t=t, tables=tables, metrics=met, verdict=ver,
                            files=files, status=status, wall_time_s=wall, initial_state=init,

@@ -458,7 +458,7 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
                  window_s: float | None = None, duration_s: float | None = None, model_options: dict | None = None,
                  rate_scale_rad_s: float, workers: int | None = None, scheduler: str | None = None,
                  executor=None, progress: bool = True, main_values: Mapping | None = None,
-                 n_boot: int = N_BOOT) -> dict:
+                 n_boot: int = N_BOOT, figure: bool = False) -> dict:
     """Run ``members`` members per model through comparisons.sweep and summarise (module docstring).
 
     Parameters
@@ -471,6 +471,7 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
     rate_scale_rad_s : n, the spin-rate scale of the separation [rad/s] (the synchronous rate).
     workers / scheduler / executor : as comparisons.sweep.run_sweep.
     main_values : {label: check_values of the comparison's own run} (member-0 consistency check).
+    figure : write ``out_dir/ensemble_divergence.png`` (:func:`write_divergence_figure`).
 
     Returns
     -------
@@ -533,6 +534,7 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
                                                    main_values[lab][n]["value"]) for n in thr["checks"]))
             for lab in labels}
     # divergence: members k >= 1 against member 0 at the kept samples
+    curves = {}
     for lab in labels:
         if 0 not in done[lab] or len(done[lab]) < 2:
             out["lyapunov"][lab] = {"status": "not-computed", "reason": "member 0 or all perturbed members failed"}
@@ -557,6 +559,7 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
             out["lyapunov_time_s"][lab] = None
             continue
         fit = lyapunov_fit(t, np.array(ds), d0=float(perturbation_rad))
+        curves[lab] = (t, np.array(ds))
         out["lyapunov"][lab] = fit
         out["lyapunov_time_s"][lab] = fit["lyapunov_time_s"]
     out["separation_scale"] = {"rate_scale_rad_s": float(rate_scale_rad_s), "d_hi_rad": D_HI_RAD}
@@ -595,7 +598,42 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
         entry["n"] = {lab: len(fin[lab]) for lab in labels}
         out["metrics"][name] = entry
     out["horizon"] = _horizon_text(out, labels)
+    if figure and curves:
+        out["figure"] = write_divergence_figure(Path(out_dir) / "ensemble_divergence.png", curves, out)
     return out
+
+
+def write_divergence_figure(path: Path, curves: Mapping, ens: Mapping) -> str:
+    """``ensemble_divergence.png``: separation of every perturbed member from member 0 [rad] vs
+    time [d] (log scale), per model, with the fitted exponential over its window and d_hi."""
+    from .plots import _name, _plt, _save
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for i, (lab, (t, d)) in enumerate(curves.items()):
+        col = ("tab:blue", "tab:orange")[i % 2]
+        for k, dk in enumerate(d):
+            ax.semilogy(t / 86400.0, np.where(dk > 0, dk, np.nan), color=col, lw=0.5, alpha=0.7,
+                        label=f"{_name(lab)}: members" if k == 0 else None)
+        f = ens["lyapunov"][lab]
+        if f.get("status") == "exponential" and f.get("window_s"):
+            tw = np.linspace(f["window_s"][0], f["window_s"][1], 50)
+            sel = (t >= tw[0]) & (t <= tw[-1])
+            with np.errstate(divide="ignore"):
+                c = float(np.median(np.median(np.log(d[:, sel]), axis=0) - f["lambda_per_s"] * t[sel]))
+            ax.semilogy(tw / 86400.0, np.exp(c + f["lambda_per_s"] * tw), color=col, lw=2.0, ls="--",
+                        label=f"{lab}: fit, Lyapunov time {f['lyapunov_time_s'] / 86400:.3g} d")
+    ax.axhline(D_HI_RAD, color="k", ls=":", lw=1, label=f"end of the linear regime ({D_HI_RAD:g} rad)")
+    ax.set_xlabel("time [d]")
+    ax.set_ylabel("separation from member 0 [rad] (attitude ⊕ spin / n)")
+    ax.set_title(f"Ensemble divergence ({ens['members']} members per model, δ = {ens['perturbation']['angle_rad']:.2g} rad)")
+    tmax = max(float(t[-1]) for t, _ in curves.values()) / 86400.0
+    hz = [f.get("horizon_s") for f in ens["lyapunov"].values() if f.get("horizon_s")]
+    if hz:  # show the exponential phase and a little beyond, not years of saturated separation
+        ax.set_xlim(0, min(tmax, 3.0 * max(hz) / 86400.0))
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    return _save(fig, Path(path), plt)
 
 
 def libration_attitude_angle(R_a, V_a, q_a, R_b, V_b, q_b) -> np.ndarray:
@@ -776,6 +814,9 @@ def markdown_section(doc: Mapping) -> list[str]:
     L.append("")
     L.append(ens["horizon"])
     L.append("")
+    if ens.get("figure"):
+        L.append(f"![ensemble divergence]({Path(ens['figure']).name})")
+        L.append("")
     L.append("### Distributions (median [95 % bootstrap interval])")
     L.append("")
     L.append(f"| metric | unit | {a} | {b} | median difference [95 % CI] | Mann–Whitney p |")
