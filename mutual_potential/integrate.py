@@ -68,6 +68,11 @@ class IntegratorState:
     t [s], y (20,), h next trial step [s], counters (cumulative over the run), plus what exact
     continuation needs: ``f`` = rhs(t, y) (or None), the atol scale vector, and the last accepted
     step's interpolant (``dense_t_old`` [s], ``dense_h`` [s] (0: none), ``dense_y_old``, ``dense_F``).
+
+    ``z``: the model's internal state (``Model.internal``, e.g. the simple model's secondary-frame
+    form) when the run integrates one, else None. With ``z`` set, ``f``, ``dense_y_old`` and
+    ``dense_F`` are in the internal variables and ``y`` is ``z`` converted to the common state; the
+    next chunk continues from ``z`` (bit-identical to an uninterrupted run), never from ``y``.
     """
 
     t: float
@@ -82,6 +87,7 @@ class IntegratorState:
     dense_h: float = 0.0
     dense_y_old: Optional[np.ndarray] = field(default=None, repr=False)
     dense_F: Optional[np.ndarray] = field(default=None, repr=False)
+    z: Optional[np.ndarray] = field(default=None, repr=False)
 
 
 @dataclass
@@ -147,6 +153,14 @@ def initial_state(model, y0, t0: float = 0.0, rtol: float = DEFAULT_RTOL,
     """IntegratorState at (t0, y0) with the atol scale of y0 and Hairer's first step."""
     y0 = check_state(y0).copy()
     sc = atol_scale(y0)
+    form = getattr(model, "internal", None)
+    if form is not None:
+        z0 = form.to_internal(y0)
+        f0 = np.empty(form.n)
+        form.rhs(float(t0), z0, model.args, f0)
+        h0 = float(form.step_driver(model.args, float(t0), z0, f0, float(rtol),
+                                    np.ascontiguousarray(atol * form.scale(sc))))
+        return IntegratorState(t=float(t0), y=y0, h=h0, nfev=2, f=f0, scale=sc, z=z0)
     f0 = np.empty(N_STATE)
     model.rhs(float(t0), y0, model.args, f0)
     h0 = _first_step(model, float(t0), y0, f0, rtol, atol * sc)
@@ -186,9 +200,17 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
         if has_pend and ts[0] < state.t:
             raise IntegrationError("method 'adams' cannot sample before the state time")
         return _adams_chunk(model, state, ts, rtol, atol, int(max_steps), h_min)
+    form = getattr(model, "internal", None)
+    if form is not None:
+        return _internal_chunk(model, form, state, ts, rtol, atol, int(max_steps), h_min, has_pend)
     y = np.ascontiguousarray(state.y, dtype=np.float64)
     sc = atol_scale(y) if state.scale is None else np.asarray(state.scale, float)
     f = state.f
+    if state.z is not None:
+        # the state comes from an internal-form run: its f and interpolant are not in these variables
+        f, has_pend = None, False
+        if ts[0] < state.t:
+            raise IntegrationError(f"t_samples start at {ts[0]!r}, before the state time {state.t!r}")
     nfev0 = 0
     if f is None:
         f = np.empty(N_STATE)
@@ -228,6 +250,60 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     if status != 0:
         msg += f" at t = {t_end:.9g} s"
     return ChunkResult(t=ts[:nw].copy(), Y=Y[:nw].copy(), state=new, status=status, message=msg)
+
+
+def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pend):
+    """Method "dop853" in the model's internal variables (Model.internal): integrate z, convert the
+    samples and the final state to the common state."""
+    sc = atol_scale(state.y) if state.scale is None else np.asarray(state.scale, float)
+    y_ref = np.ascontiguousarray(state.y, dtype=np.float64)
+    n = form.n
+    nfev0 = 0
+    if state.z is not None:
+        z = np.ascontiguousarray(state.z, dtype=np.float64)
+        f = state.f
+    else:
+        # a common state only (a fresh state, or one from another method): start the internal form here
+        z = form.to_internal(y_ref)
+        f, has_pend = None, False
+        if ts[0] < state.t:
+            raise IntegrationError(f"t_samples start at {ts[0]!r}, before the state time {state.t!r}")
+    atol_v = np.ascontiguousarray(atol * form.scale(sc))
+    if f is None:
+        f = np.empty(n)
+        form.rhs(state.t, z, model.args, f)
+        nfev0 = 1
+    h = state.h
+    if not (h > 0.0):
+        h = float(form.step_driver(model.args, float(state.t), z, f, float(rtol), atol_v))
+        nfev0 += 1
+    if has_pend:
+        pF, pY = np.ascontiguousarray(state.dense_F), np.ascontiguousarray(state.dense_y_old)
+    else:
+        pF, pY = np.zeros((_dop.N_INTERP, n)), np.zeros(n)
+    k = ts.size
+    Z = np.empty((k, n))
+    z_end = np.empty(n)
+    f_end = np.empty(n)
+    zold_end = np.empty(n)
+    F_end = np.empty((_dop.N_INTERP, n))
+    (status, nw, t_end, h_end, nfev, nacc, nrej, t_old, h_last) = form.chunk_driver(
+        model.args, float(state.t), z, np.ascontiguousarray(f), float(h), ts,
+        float(rtol), atol_v, int(max_steps), float(h_min),
+        float(state.dense_t_old if has_pend else 0.0), float(state.dense_h if has_pend else 0.0),
+        pY, pF, Z, z_end, f_end, zold_end, F_end)
+    y_end = form.from_internal(z_end, y_ref)[0]
+    new = IntegratorState(t=float(t_end), y=y_end, h=float(h_end), nfev=state.nfev + nfev0 + int(nfev),
+                          naccept=state.naccept + int(nacc), nreject=state.nreject + int(nrej),
+                          f=f_end, scale=sc, dense_t_old=float(t_old), dense_h=float(h_last),
+                          dense_y_old=zold_end if h_last > 0 else None,
+                          dense_F=F_end if h_last > 0 else None, z=z_end)
+    status = int(status)
+    msg = STATUS_MESSAGES.get(status, f"model guard stop code {status}")
+    if status != 0:
+        msg += f" at t = {t_end:.9g} s"
+    Y = form.from_internal(Z[:nw], y_ref) if nw else np.empty((0, N_STATE))
+    return ChunkResult(t=ts[:nw].copy(), Y=Y, state=new, status=status, message=msg)
 
 
 def _adams_chunk(model, state, ts, rtol, atol, max_steps, h_min):

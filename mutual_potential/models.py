@@ -23,6 +23,8 @@ from .bodies import Body
 from .kernels import npa as _npa
 from .kernels import tides as _tides
 from .kernels.diagnostics import DIAG_COLUMNS, N_DIAG, diagnostics_kernel, total_energy
+from .kernels import bframe_driver as _bframe_driver
+from .kernels import simple_bframe as _sb
 from .kernels import simple_driver as _simple_driver
 from .kernels.simple_rhs import (N_SYS_PARAMS, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL,
                                  simple_guard, simple_potential, simple_rhs)
@@ -39,6 +41,7 @@ NPA_RATE_MODELS = ("sharma-relaxation", "prescribed")
 NPA_DIRECTIONS = ("paper", "perpendicular")
 MUQ_RELATIONS = ("paper", "murray-dermott")
 SYNC_X_AXES = ("to-primary", "from-primary")
+SIMPLE_FORMULATIONS = ("secondary-frame", "inertial")
 
 
 def _choice(name, value, allowed):
@@ -227,6 +230,31 @@ def _rows(Y) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class InternalForm:
+    """The variables a model is integrated in when they differ from the common 20-element state
+    (e.g. the simple model's secondary-frame form, kernels/simple_bframe.py). Everything outside
+    mutual_potential.integrate sees only the common state: integrate.py converts at sample and chunk
+    boundaries and carries the internal state in ``IntegratorState.z`` (exact continuation).
+
+    name : label of the form; n : its length; rhs, guard : numba dispatchers over the internal state
+    (same signatures as Model.rhs/guard, same ``args``); chunk_driver, step_driver : cached DOP853
+    drivers bound to them; to_internal(y (20,)) -> z (n,); from_internal(Z (k, n), y_ref (20,)) -> Y
+    (k, 20), y_ref supplying what the internal form holds constant (the simple model: QA);
+    scale(sc (20,)) -> (n,): the dimensionless-atol scale of the internal components.
+    """
+
+    name: str
+    n: int
+    rhs: Any = field(repr=False)
+    guard: Any = field(repr=False)
+    chunk_driver: Any = field(repr=False)
+    step_driver: Any = field(repr=False)
+    to_internal: Callable = field(repr=False)
+    from_internal: Callable = field(repr=False)
+    scale: Callable = field(repr=False)
+
+
+@dataclass(frozen=True)
 class Model:
     """A compiled dynamical model (DESIGN.md "Models").
 
@@ -257,6 +285,9 @@ class Model:
     # bound, arguments (args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end)); None: the model
     # has no LGVI (integrate.py method "lgvi" refuses it). Set by mutual_potential/hifi.py.
     lgvi_driver: Any = field(default=None, repr=False)
+    # --- optional internal integration form (InternalForm) used by method "dop853"; None: the
+    # common state is integrated with rhs/guard.
+    internal: Any = field(default=None, repr=False)
 
     @property
     def sync_sign(self) -> float:
@@ -350,9 +381,16 @@ def _build_simple(system: SystemSpec, **options) -> Model:
     """Sphere–ellipsoid model of Meyer+23 §3 (note §A) in the inertial state form of DESIGN.md.
 
     Options: sync_x_axis ("to-primary" default | "from-primary"), the synchronous-frame x axis used
-    for the Euler angles (note §E.6, UNVERIFIED convention).
+    for the Euler angles (note §E.6, UNVERIFIED convention); formulation ("secondary-frame" default |
+    "inertial"): the variables method "dop853" integrates. "secondary-frame" is the paper's form
+    (kernels/simple_bframe.py: position, velocity and both spins in the secondary's frame, plus its
+    attitude; ~4x cheaper right-hand side), "inertial" the common 20-element state (kernels/simple_rhs.py).
+    Both are the same equations; samples, diagnostics and checkpoints are the common state either way.
     """
     used, rest = _check_sync(options)
+    form = rest.pop("formulation", "secondary-frame")
+    _choice("options.formulation", form, SIMPLE_FORMULATIONS)
+    used["formulation"] = form
     if rest:
         raise SpecError(f"unknown option(s) for model 'simple': {sorted(rest)}")
     A, B = system.primary, system.secondary
@@ -371,7 +409,41 @@ def _build_simple(system: SystemSpec, **options) -> Model:
     tp = tide_params(system)
     npp = npa_params(system)
     args = (sp, tp, npp)
+    internal = None
+    if form == "secondary-frame":
+        if not (A.inertia[0] == A.inertia[1] == A.inertia[2]):
+            raise SpecError("formulation 'secondary-frame' needs an isotropic primary (equal moments), "
+                            f"got {A.inertia!r}")
+        internal = _secondary_frame_form()
     return Model(name="simple", rhs=simple_rhs, guard=simple_guard, args=args, system=system,
                  potential_fn=lambda Y: simple_potential(Y, args), tide_p=tp, npa_p=npp,
                  options=used, chunk_driver=_simple_driver.simple_chunk,
-                 step_driver=_simple_driver.simple_initial_step)
+                 step_driver=_simple_driver.simple_initial_step, internal=internal)
+
+
+def _secondary_frame_form() -> InternalForm:
+    """InternalForm of kernels/simple_bframe.py. The primary's attitude QA is constant in the simple
+    model; from_internal takes it from the reference common state ``y_ref`` (the state the run
+    started from, carried in IntegratorState.y), so it is reproduced bit for bit."""
+
+    def to_internal(y):
+        y = np.ascontiguousarray(y, dtype=np.float64)
+        z = np.empty(_sb.N_INTERNAL)
+        _sb.to_bframe(y, z)
+        return z
+
+    def from_internal(Z, y_ref):
+        Z = np.ascontiguousarray(np.atleast_2d(Z), dtype=np.float64)
+        Y = np.empty((Z.shape[0], N_STATE))
+        _sb.from_bframe(Z, np.ascontiguousarray(np.asarray(y_ref, dtype=np.float64)[6:10]), Y)
+        return Y
+
+    def scale(sc):
+        out = np.empty(_sb.N_INTERNAL)
+        _sb.bframe_scale(np.ascontiguousarray(sc, dtype=np.float64), out)
+        return out
+
+    return InternalForm(name="secondary-frame", n=_sb.N_INTERNAL, rhs=_sb.bframe_rhs,
+                        guard=_sb.bframe_guard, chunk_driver=_bframe_driver.bframe_chunk,
+                        step_driver=_bframe_driver.bframe_initial_step, to_internal=to_internal,
+                        from_internal=from_internal, scale=scale)

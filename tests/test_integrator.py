@@ -45,9 +45,10 @@ def test_two_spheres_follow_kepler():
     assert err < 1e-5
 
 
-def test_agrees_with_scipy_dop853():
+@pytest.mark.parametrize("form", ["inertial", "secondary-frame"])
+def test_agrees_with_scipy_dop853(form):
     s = models.SystemSpec(G, bodies.sphere(390.0, 2200.0), bodies.ellipsoid_from_ratios(1.2, 1.1, 82.0, 2200.0))
-    m = models.build_model("simple", s)
+    m = models.build_model("simple", s, formulation=form)
     r = 1200.0
     n = math.sqrt(s.mu / r ** 3)
     y0 = pack_state([-r, 0, 0], [0.0, -r * n * 1.01, 1e-4], WA=[0, 0, 7.7e-4], WB=[1e-6, 0, n])
@@ -56,18 +57,24 @@ def test_agrees_with_scipy_dop853():
     T = 2 * 86400.0
     t = np.linspace(0, T, 9)
     res = integrate.integrate_chunk(m, integrate.initial_state(m, y0, rtol=rt, atol=rt), t, rtol=rt, atol=rt)
+    # SciPy on the very rhs the compiled integrator steps: the common state's, or the internal form's
+    # (then its atol vector and the conversion of the samples back to the common state)
+    fm = m.internal
+    rhs, n_y, x0 = (m.rhs, 20, y0) if fm is None else (fm.rhs, fm.n, fm.to_internal(y0))
+    atol_v = rt * (sc if fm is None else fm.scale(sc))
 
     def f(tt, y):
-        out = np.empty(20)
-        m.rhs(tt, y, m.args, out)
+        out = np.empty(n_y)
+        rhs(tt, y, m.args, out)
         return out
 
-    ref = solve_ivp(f, (0, T), y0, method="DOP853", rtol=rt, atol=rt * sc, t_eval=t)
+    ref = solve_ivp(f, (0, T), x0, method="DOP853", rtol=rt, atol=atol_v, t_eval=t)
+    Yref = ref.y.T if fm is None else fm.from_internal(ref.y.T, y0)
     # same algorithm (our summation order differs in the last bits): rhs counts within 5 %,
     # solutions within 100x the tolerance
     assert abs(res.state.nfev / ref.nfev - 1) < 0.05
-    assert np.allclose(res.Y[:, 0:3], ref.y.T[:, 0:3], rtol=0, atol=100 * rt * r)
-    assert np.allclose(res.Y[:, 17:20], ref.y.T[:, 17:20], rtol=0, atol=100 * rt * n)
+    assert np.allclose(res.Y[:, 0:3], Yref[:, 0:3], rtol=0, atol=100 * rt * r)
+    assert np.allclose(res.Y[:, 17:20], Yref[:, 17:20], rtol=0, atol=100 * rt * n)
 
 
 def test_chunking_is_bit_identical():

@@ -15,9 +15,11 @@ State (mutual_potential/state.py): ``R``, ``V`` in N; ``QA``, ``WA`` (A body); `
 
 Tidal torques ``Gamma_A``, ``Gamma_B`` come from the shared tidal kernel in N components (note §B.2).
 """
+import math
+
 from numba import njit
 
-from .frames import mtv_s, mv_s, quat_deriv_s
+from .frames import cross_s, dcm_from_quat_s, mtv_s, mv_s, quat_deriv_s
 from .npa import npa_torque_s
 from .rigid import euler_s
 from .tides import tidal_s
@@ -72,3 +74,61 @@ def assemble_rhs_s(y, aw, ax, ay, az, bw, bx, by, bz, RA, RB,
     out[17] = db[0]
     out[18] = db[1]
     out[19] = db[2]
+
+
+@njit(cache=True, inline="always")
+def assemble_bframe_rhs_s(z, fx, fy, fz, MBx, MBy, MBz, m, IA, IB1, IB2, IB3, tp, npp, out):
+    """dz/dt (16,) of the secondary-frame form of a model with an isotropic primary into ``out``.
+
+    Secondary-frame state (kernels/simple_bframe.py; the paper's formulation, Meyer+23 §3.4, plus the
+    secondary's attitude): ``z = (r, v, wA, wB, qB)`` with ``r`` = R and ``v`` = V (the *inertial*
+    relative position and velocity) in B components, ``wA`` the primary's spin in **N** components,
+    ``wB`` the secondary's spin (B components) and ``qB`` its attitude (B -> N).
+    (fx, fy, fz): gravitational force on B [N], B components; (MBx..): gravitational torque on B
+    [N m], B components; m: reduced mass [kg]; IA: the primary's (isotropic) moment [kg m^2];
+    IB*: principal moments of B [kg m^2]; tp, npp: the shared tidal / NPA parameter arrays.
+
+    With the frame B rotating at wB, the inertial derivative of a vector x seen in B components is
+    ``dx/dt|_B = dx/dt|_N - wB x x``. Hence (the same physics as :func:`assemble_rhs_s`):
+
+    * ``dr/dt = v - wB x r``; ``dv/dt = F/m + gamma_orb - wB x v``;
+    * ``dwA/dt = R(qB) Gamma_A / IA`` (isotropic primary: I_A dw/dt = Gamma_A in an inertial frame; a
+      sphere feels no gravitational torque);
+    * Euler's equations for wB with ``M_B + Gamma_B + Gamma_NPA``; ``qB' = 1/2 qB (x) (0, wB)``.
+
+    The tidal kernel is frame-covariant (note §B.2): it is called with every vector in B components
+    (``wA`` rotated into B with the normalised qB) and returns the torques and gamma_orb in B.
+    """
+    rx, ry, rz = z[0], z[1], z[2]
+    vx, vy, vz = z[3], z[4], z[5]
+    wbx, wby, wbz = z[9], z[10], z[11]
+    bw, bx, by, bz = z[12], z[13], z[14], z[15]
+    nb = 1.0 / math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
+    RB = dcm_from_quat_s(bw * nb, bx * nb, by * nb, bz * nb)
+    wax, way, waz = mtv_s(RB, z[6], z[7], z[8])
+    GAx, GAy, GAz, GBx, GBy, GBz, tgx, tgy, tgz, _ = tidal_s(
+        rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, tp)
+    Nx, Ny, Nz = npa_torque_s(wbx, wby, wbz, IB1, IB2, IB3, npp)
+    cx, cy, cz = cross_s(wbx, wby, wbz, rx, ry, rz)
+    out[0] = vx - cx
+    out[1] = vy - cy
+    out[2] = vz - cz
+    im = 1.0 / m
+    cx, cy, cz = cross_s(wbx, wby, wbz, vx, vy, vz)
+    out[3] = fx * im + tgx - cx
+    out[4] = fy * im + tgy - cy
+    out[5] = fz * im + tgz - cz
+    iA = 1.0 / IA
+    gx, gy, gz = mv_s(RB, GAx, GAy, GAz)
+    out[6] = gx * iA
+    out[7] = gy * iA
+    out[8] = gz * iA
+    db = euler_s(IB1, IB2, IB3, wbx, wby, wbz, MBx + GBx + Nx, MBy + GBy + Ny, MBz + GBz + Nz)
+    out[9] = db[0]
+    out[10] = db[1]
+    out[11] = db[2]
+    qb = quat_deriv_s(bw, bx, by, bz, wbx, wby, wbz)
+    out[12] = qb[0]
+    out[13] = qb[1]
+    out[14] = qb[2]
+    out[15] = qb[3]

@@ -1,0 +1,22 @@
+"""Cached DOP853 drivers of the simple model's secondary-frame form (rhs = simple_bframe.bframe_rhs,
+guard = simple_bframe.bframe_guard). Same construction as kernels/simple_driver.py (module-attribute
+binding so that numba caches them on disk)."""
+from numba import njit
+
+from . import dop853 as _dop
+from . import simple_bframe as _sb
+
+
+@njit(cache=True)
+def bframe_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
+                 pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
+    """kernels.dop853.dop853_chunk with rhs = bframe_rhs, guard = bframe_guard (same arguments)."""
+    return _dop.dop853_chunk(_sb.bframe_rhs, _sb.bframe_guard, args, t, y, f, h, t_samples, rtol, atol_v,
+                             max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
+                             Y_out, y_end, f_end, yold_end, F_end)
+
+
+@njit(cache=True)
+def bframe_initial_step(args, t0, y0, f0, rtol, atol_v):
+    """kernels.dop853.initial_step with rhs = bframe_rhs."""
+    return _dop.initial_step(_sb.bframe_rhs, args, t0, y0, f0, rtol, atol_v)

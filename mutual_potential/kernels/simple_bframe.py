@@ -1,0 +1,116 @@
+"""Secondary-frame ("paper") form of the simple model: the internal integration variables of the
+fast path (Meyer+23 §3.4 integrate the relative position/velocity and the secondary's spin in the
+secondary's body frame B; note §A.2). Same physics as kernels/simple_rhs.py, fewer operations: the
+MacCullagh gravity of the ellipsoid is evaluated where it is natural (B), only the primary's spin is
+rotated inside the right-hand side.
+
+Internal state ``z`` (16,), vectors in **B components** except the primary's spin:
+
+====  =====================================================================================
+0-2   ``r`` = R, the secondary's position relative to the primary [m]
+3-5   ``v`` = V, the *inertial* relative velocity [m/s] (not the velocity seen in B)
+6-8   ``wA``, the primary's inertial angular velocity [rad/s], **N components**
+9-11  ``wB``, the secondary's angular velocity [rad/s] (same as the common state's WB)
+12-15 ``qB``, the secondary's attitude quaternion (B -> N), as in the common state
+====  =====================================================================================
+
+Why the primary's spin stays in N: it is ~4x faster than the orbit and holds ~125x the free energy
+(E_free, note §E.9). Seen in B it would rotate at the secondary's rate, and every rotation-phase
+error of the integrator would change |wA|, i.e. the energy, ~250x more than the same relative error
+of the orbit; in N it changes only by the tidal torque (constant without tides).
+
+Why ``qB`` is still integrated although no force depends on it: the common 20-element state
+(state.py) is in N, and ``R_N = R(qB) r`` needs the attitude. It also removes the only weakness of the
+paper's 9-state form for tumbling secondaries: without an attitude the inertial orientation (and so
+every N-frame output) is lost. Nothing in the form is singular: the quaternion kinematics hold for
+any rotation, and a fast or tumbling ``wB`` only shortens the steps (r and v then rotate quickly in B).
+
+Conversions (exact up to rounding; done only at sample and chunk boundaries, kernels below):
+``r = R(qB)^T R``, ``v = R(qB)^T V``, ``wA = R(QA) WA``; back: ``R = R(qB) r`` etc., with the
+primary's attitude ``QA`` constant (the simple model's non-rotating principal frame of the isotropic
+primary, kernels/simple_rhs.py) so ``WA = R(QA)^T wA``.
+
+The right-hand side hands MacCullagh's gravity (kernels.maccullagh at ``d = -r``: ``g = dV/dd`` is the
+force on B in B components, ``M_B = d x g``) to eom.assemble_bframe_rhs_s, which adds the shared tidal
+and NPA kernels (kernels.tides, kernels.npa) and the rigid-body terms.
+
+``args = (sys_p, tide_p, npa_p)``, the same arrays as kernels/simple_rhs.py.
+"""
+import math
+
+import numpy as np
+from numba import njit
+
+from .eom import assemble_bframe_rhs_s
+from .frames import dcm_from_quat_s, mtv_s, mv_s
+from .maccullagh import maccullagh_s
+from .simple_rhs import GUARD_COLLISION, GUARD_NONFINITE, GUARD_OK, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL
+
+N_INTERNAL = 16
+
+
+@njit(cache=True)
+def bframe_rhs(t, z, args, out):
+    """dz/dt (16,) of the secondary-frame form into out. t [s] (unused: autonomous)."""
+    sp = args[0]
+    rx, ry, rz = z[0], z[1], z[2]
+    _, gx, gy, gz, Mx, My, Mz = maccullagh_s(-rx, -ry, -rz, sp[SP_MUA], sp[SP_MB],
+                                             sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2])
+    assemble_bframe_rhs_s(z, gx, gy, gz, Mx, My, Mz, sp[SP_MRED], sp[SP_IA],
+                          sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2], args[1], args[2], out)
+
+
+@njit(cache=True)
+def bframe_guard(t, z, args):
+    """Stop code as simple_rhs.simple_guard: 0 ok, 2 non-finite, 10 collision (|r| <= R_A + max semiaxis)."""
+    for i in range(z.size):
+        if not math.isfinite(z[i]):
+            return GUARD_NONFINITE
+    r = math.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
+    if r <= args[0][SP_RCOLL]:
+        return GUARD_COLLISION
+    return GUARD_OK
+
+
+@njit(cache=True)
+def to_bframe(y, z):
+    """Common state y (20,) -> secondary-frame state z (16,) (module docstring)."""
+    na = 1.0 / math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
+    RA = dcm_from_quat_s(y[6] * na, y[7] * na, y[8] * na, y[9] * na)
+    nb = 1.0 / math.sqrt(y[13] * y[13] + y[14] * y[14] + y[15] * y[15] + y[16] * y[16])
+    RB = dcm_from_quat_s(y[13] * nb, y[14] * nb, y[15] * nb, y[16] * nb)
+    z[0], z[1], z[2] = mtv_s(RB, y[0], y[1], y[2])
+    z[3], z[4], z[5] = mtv_s(RB, y[3], y[4], y[5])
+    z[6], z[7], z[8] = mv_s(RA, y[10], y[11], y[12])
+    z[9], z[10], z[11] = y[17], y[18], y[19]
+    z[12], z[13], z[14], z[15] = y[13], y[14], y[15], y[16]
+
+
+@njit(cache=True)
+def from_bframe(Z, qa, Y):
+    """Secondary-frame states Z (k, 16) -> common states Y (k, 20); qa (4,): the constant QA."""
+    na = 1.0 / math.sqrt(qa[0] * qa[0] + qa[1] * qa[1] + qa[2] * qa[2] + qa[3] * qa[3])
+    RA = dcm_from_quat_s(qa[0] * na, qa[1] * na, qa[2] * na, qa[3] * na)
+    for k in range(Z.shape[0]):
+        z = Z[k]
+        y = Y[k]
+        nb = 1.0 / math.sqrt(z[12] * z[12] + z[13] * z[13] + z[14] * z[14] + z[15] * z[15])
+        RB = dcm_from_quat_s(z[12] * nb, z[13] * nb, z[14] * nb, z[15] * nb)
+        y[0], y[1], y[2] = mv_s(RB, z[0], z[1], z[2])
+        y[3], y[4], y[5] = mv_s(RB, z[3], z[4], z[5])
+        y[6], y[7], y[8], y[9] = qa[0], qa[1], qa[2], qa[3]
+        y[10], y[11], y[12] = mtv_s(RA, z[6], z[7], z[8])
+        y[13], y[14], y[15], y[16] = z[12], z[13], z[14], z[15]
+        y[17], y[18], y[19] = z[9], z[10], z[11]
+
+
+@njit(cache=True)
+def bframe_scale(sc, out):
+    """atol scale (16,) of the internal state from the common state's scale sc (20,) (integrate.atol_scale)."""
+    for i in range(3):
+        out[i] = sc[0]
+        out[3 + i] = sc[3]
+        out[6 + i] = sc[10]
+        out[9 + i] = sc[17]
+    for i in range(12, 16):
+        out[i] = 1.0
