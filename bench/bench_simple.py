@@ -1,17 +1,25 @@
-"""Benchmark of the simple (sphere–ellipsoid) model: 200-yr runs, energy error, step statistics.
+"""Benchmark of the simple (sphere–ellipsoid) model: 200-yr runs, energy error, step statistics, and
+the integration forms side by side.
 
-Run:  PYTHONPATH=. python bench/bench_simple.py [--years 200] [--cadence-h 3] [--rtol 1e-12]
+Run:  PYTHONPATH=. python bench/bench_simple.py [--years 200] [--cadence-h 24] [--repeats 3]
 
-Prints, for the nominal Didymos "stable" system (1.2/1.1, rho 2200, beta = 3 kick of note §E.2):
-1. the dissipative run (tides on both bodies with Q/k = 1e5 / 2.5e4, NPA on, sharma-relaxation):
-   wall time (excluding the first-call compile/cache load), accepted/rejected steps, nfev;
-2. the non-dissipative control: max |Delta E| / |E_free| and |Delta |H|| / |H_orb + H_B|;
-3. rejected steps caused by the tidal band (tides on vs off over 1 yr, and band "none");
-4. SciPy ``solve_ivp(DOP853)`` driving the same jitted rhs over 2 days, extrapolated.
+Prints, for the nominal Didymos "stable" system (1.2/1.1, rho 2200, beta = 3 kick of note §E.2), in
+one run:
+1. the dissipative run (tides on both bodies with Q/k = 1e5 / 2.5e4, NPA on, sharma-relaxation) in
+   the old inertial 20-state form (kernels/simple_rhs.py), the new secondary-frame form
+   (kernels/simple_bframe.py; the default) and the new form with tidal band events: median wall time
+   of --repeats runs (excluding the first-call compile/cache load; min-max in brackets), steps,
+   rejected steps, nfev, ns per rhs evaluation, and the ratio to the old form; plus the largest
+   difference of E_free(t) and a(t) between the forms (the same model: bound stated below);
+2. the non-dissipative control in both forms: max |Delta E| / |E_free| and |Delta |H|| / |H_orb + H_B|;
+3. step statistics of the tides over 1 yr (tides off / on / band "none");
+4. SciPy ``solve_ivp(DOP853)`` driving the same jitted rhs (each form) over 2 days, extrapolated to
+   the run length, as a ratio to the compiled integrator on the same rhs.
 Integration is chunked by year exactly as a run driver would.
 """
 import argparse
 import math
+import statistics
 import time
 
 import numpy as np
@@ -22,6 +30,14 @@ from mutual_potential.state import pack_state
 G = 6.674e-11
 YEAR = 365.25 * 86400.0
 DAY = 86400.0
+FORMS = (("old: inertial 20-state", "inertial", False),
+         ("new: secondary frame", "secondary-frame", False),
+         ("new + tide events", "secondary-frame", True))
+# Same model, different integration variables (and step placement): the E_free(t) curves must agree
+# to 1e-5 of |E_free(0)|, i.e. to < 1 % of what the tides remove in 200 yr (~1e-3 of E_free); the
+# libration phase of the two integrations may drift apart (the integration errors differ at the
+# 1e-13 level and the libration is only weakly damped), but the secular damping may not.
+MODEL_AGREEMENT = 1e-5
 
 
 def system(tides, npa, band="jacobson-scheeres"):
@@ -44,16 +60,16 @@ def kicked_state(s, r=1200.0):
     return y
 
 
-def run(model, y0, years, cadence_s, rtol, atol):
+def run(model, y0, years, cadence_s, rtol, atol, events=False):
     st = integrate.initial_state(model, y0, rtol=rtol, atol=atol)
     # warm-up (compile or cache load) outside the timing
-    integrate.integrate_chunk(model, st, [cadence_s], rtol=rtol, atol=atol)
+    integrate.integrate_chunk(model, st, [cadence_s], rtol=rtol, atol=atol, tide_events=events)
     t_all = np.arange(0.0, years * YEAR + 0.5 * cadence_s, cadence_s)
     Ys = []
     t0 = time.perf_counter()
     for k in range(int(math.ceil(years))):
         sel = t_all[(t_all >= k * YEAR) & (t_all < (k + 1) * YEAR)] if k + 1 < years else t_all[t_all >= k * YEAR]
-        res = integrate.integrate_chunk(model, st, sel, rtol=rtol, atol=atol)
+        res = integrate.integrate_chunk(model, st, sel, rtol=rtol, atol=atol, tide_events=events)
         if res.status != 0:
             raise RuntimeError(res.message)
         st = res.state
@@ -62,70 +78,102 @@ def run(model, y0, years, cadence_s, rtol, atol):
     return t_all, np.vstack(Ys), st, wall
 
 
+def _wall(walls):
+    return f"{statistics.median(walls):6.2f} s [{min(walls):.2f}-{max(walls):.2f}]"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--years", type=float, default=200.0)
-    ap.add_argument("--cadence-h", type=float, default=3.0)
+    ap.add_argument("--cadence-h", type=float, default=24.0)
     ap.add_argument("--rtol", type=float, default=integrate.DEFAULT_RTOL)
     ap.add_argument("--atol", type=float, default=integrate.DEFAULT_ATOL)
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs per form (median reported)")
     ap.add_argument("--skip-control", action="store_true")
     a = ap.parse_args()
     cad = a.cadence_h * 3600.0
-    print(f"rtol={a.rtol:g} atol={a.atol:g} (scaled) cadence={a.cadence_h:g} h years={a.years:g}")
+    print(f"rtol={a.rtol:g} atol={a.atol:g} (scaled) cadence={a.cadence_h:g} h years={a.years:g} "
+          f"repeats={a.repeats}")
 
     s = system(True, True)
-    m = models.build_model("simple", s)
     y0 = kicked_state(s)
-    t, Y, st, wall = run(m, y0, a.years, cad, a.rtol, a.atol)
-    d = m.diagnostics(t, Y)
-    print(f"[dissipative] wall {wall:.2f} s  steps {st.naccept}  rejected {st.nreject}  nfev {st.nfev}  "
-          f"samples {t.size}  ({wall / a.years * 1e3:.1f} ms/yr, {wall / st.nfev * 1e9:.0f} ns/fev)")
-    print(f"[dissipative] E_free: {d['energy_free_J'][0]:.6e} -> {d['energy_free_J'][-1]:.6e} J; "
-          f"a: {d['a_m'][0]:.4f} -> {d['a_m'][-1]:.4f} m; max libration first/last year "
-          f"{np.degrees(d['libration_rad'][t < YEAR].max()):.2f} / "
-          f"{np.degrees(d['libration_rad'][t > t[-1] - YEAR].max()):.2f} deg")
-    H = np.c_[d["Hx"], d["Hy"], d["Hz"]]
-    print(f"[dissipative] max |Delta H|/|H| = {np.max(np.linalg.norm(H - H[0], axis=1)) / np.linalg.norm(H[0]):.2e}")
+    ref = None
+    walls0 = None
+    for label, form, ev in FORMS:
+        m = models.build_model("simple", s, formulation=form)
+        walls = []
+        for _ in range(a.repeats):
+            t, Y, st, wall = run(m, y0, a.years, cad, a.rtol, a.atol, events=ev)
+            walls.append(wall)
+        d = m.diagnostics(t, Y)
+        w = statistics.median(walls)
+        walls0 = walls0 or w
+        print(f"[dissipative] {label:24s} wall {_wall(walls)}  x{walls0 / w:5.2f}  steps {st.naccept}  "
+              f"rejected {st.nreject}  nfev {st.nfev}  ({w / st.nfev * 1e9:.0f} ns/fev)")
+        if ref is None:
+            ref = d
+            print(f"[dissipative] E_free: {d['energy_free_J'][0]:.6e} -> {d['energy_free_J'][-1]:.6e} J; "
+                  f"a: {d['a_m'][0]:.4f} -> {d['a_m'][-1]:.4f} m; max libration first/last year "
+                  f"{np.degrees(d['libration_rad'][t < YEAR].max()):.2f} / "
+                  f"{np.degrees(d['libration_rad'][t > t[-1] - YEAR].max()):.2f} deg")
+            H = np.c_[d["Hx"], d["Hy"], d["Hz"]]
+            print(f"[dissipative] max |Delta H|/|H| = "
+                  f"{np.max(np.linalg.norm(H - H[0], axis=1)) / np.linalg.norm(H[0]):.2e}")
+        else:
+            dE = np.max(np.abs(d["energy_free_J"] - ref["energy_free_J"])) / abs(ref["energy_free_J"][0])
+            da = np.max(np.abs(d["a_m"] - ref["a_m"]))
+            verdict = "ok" if dE <= MODEL_AGREEMENT else "EXCEEDS"
+            print(f"[dissipative] {'':24s} vs old: max |dE_free|/|E_free0| = {dE:.2e} (bound "
+                  f"{MODEL_AGREEMENT:g}: {verdict}), max |da| = {da:.2e} m")
 
     if not a.skip_control:
         s0 = system(False, False)
-        m0 = models.build_model("simple", s0)
-        t, Y, st0, wall0 = run(m0, kicked_state(s0), a.years, cad, a.rtol, a.atol)
-        d0 = m0.diagnostics(t, Y)
-        Ef, Et = d0["energy_free_J"], d0["energy_total_J"]
-        H = np.c_[d0["Hx"], d0["Hy"], d0["Hz"]]
-        HA = s0.primary.inertia[2] * y0[12]
-        Hn = np.linalg.norm(H, axis=1)
-        print(f"[control]     wall {wall0:.2f} s  steps {st0.naccept}  rejected {st0.nreject}  nfev {st0.nfev}")
-        print(f"[control]     max|dE|/|E_free| = {np.max(np.abs(Et - Et[0])) / abs(Ef[0]):.2e}  "
-              f"(|dE|/|E_total| = {np.max(np.abs(Et - Et[0])) / abs(Et[0]):.2e});  "
-              f"max|d|H||/|H - H_A| = {np.max(np.abs(Hn - Hn[0])) / (Hn[0] - HA):.2e}")
+        y00 = kicked_state(s0)
+        for label, form, _ in FORMS[:2]:
+            m0 = models.build_model("simple", s0, formulation=form)
+            t, Y, st0, wall0 = run(m0, y00, a.years, cad, a.rtol, a.atol)
+            d0 = m0.diagnostics(t, Y)
+            Ef, Et = d0["energy_free_J"], d0["energy_total_J"]
+            H = np.c_[d0["Hx"], d0["Hy"], d0["Hz"]]
+            HA = s0.primary.inertia[2] * y00[12]
+            Hn = np.linalg.norm(H, axis=1)
+            print(f"[control]     {label:24s} wall {wall0:6.2f} s  steps {st0.naccept}  rejected {st0.nreject}  "
+                  f"max|dE|/|E_free| = {np.max(np.abs(Et - Et[0])) / abs(Ef[0]):.2e}  "
+                  f"max|d|H||/|H - H_A| = {np.max(np.abs(Hn - Hn[0])) / (Hn[0] - HA):.2e}")
 
-    # tidal-band rejections over 1 yr
+    # tidal-band statistics over 1 yr (new form)
     for label, sys_ in (("tides off", system(False, False)), ("tides on (J&S band)", system(True, False)),
                         ("tides on (band none)", system(True, False, band="none"))):
         mm = models.build_model("simple", sys_)
-        _, _, s1, w1 = run(mm, kicked_state(sys_), 1.0, cad, a.rtol, a.atol)
-        print(f"[1 yr] {label:22s} steps {s1.naccept:6d} rejected {s1.nreject:6d} wall {w1:.3f} s")
+        for ev in (False, True):
+            _, _, s1, w1 = run(mm, kicked_state(sys_), 1.0, cad, a.rtol, a.atol, events=ev)
+            print(f"[1 yr] {label:22s} events {'on ' if ev else 'off'} steps {s1.naccept:6d} "
+                  f"rejected {s1.nreject:6d} wall {w1:.3f} s")
 
-    # SciPy solve_ivp(DOP853) with the same jitted rhs
+    # SciPy solve_ivp(DOP853) with the same jitted rhs, each form
     from scipy.integrate import solve_ivp
     sc = integrate.atol_scale(y0)
-
-    def f(tt, y):
-        out = np.empty(20)
-        m.rhs(tt, y, m.args, out)
-        return out
-
     span = 2 * DAY
-    t0 = time.perf_counter()
-    ref = solve_ivp(f, (0, span), y0, method="DOP853", rtol=a.rtol, atol=a.atol * sc,
-                    t_eval=np.arange(0, span, cad))
-    ws = time.perf_counter() - t0
-    _, _, s2, w2 = run(m, y0, span / YEAR, cad, a.rtol, a.atol)
-    print(f"[scipy]  solve_ivp DOP853 {span / DAY:.0f} d: {ws:.2f} s (nfev {ref.nfev}) -> extrapolated "
-          f"{ws * a.years * YEAR / span / 3600:.1f} h for {a.years:g} yr; compiled: {w2:.4f} s; "
-          f"ratio {ws / max(w2, 1e-9):.0f}x")
+    for label, form, _ in FORMS[:2]:
+        m = models.build_model("simple", s, formulation=form)
+        fm = m.internal
+        rhs, n, x0, atol_v = ((m.rhs, 20, y0, a.atol * sc) if fm is None
+                              else (fm.rhs, fm.n, fm.to_internal(y0), a.atol * fm.scale(sc)))
+
+        def f(tt, y, rhs=rhs, n=n, args=m.args):
+            out = np.empty(n)
+            rhs(tt, y, args, out)
+            return out
+
+        f(0.0, x0)
+        t0 = time.perf_counter()
+        sol = solve_ivp(f, (0, span), x0, method="DOP853", rtol=a.rtol, atol=atol_v,
+                        t_eval=np.arange(0, span, cad))
+        ws = time.perf_counter() - t0
+        w2 = statistics.median([run(m, y0, span / YEAR, cad, a.rtol, a.atol)[3] for _ in range(a.repeats)])
+        print(f"[scipy]  {label:24s} solve_ivp DOP853 {span / DAY:.0f} d: {ws:.2f} s (nfev {sol.nfev}) -> "
+              f"extrapolated {ws * a.years * YEAR / span / 3600:.1f} h for {a.years:g} yr; compiled: "
+              f"{w2:.4f} s; ratio scipy/compiled {ws / max(w2, 1e-9):.0f}x")
 
 
 if __name__ == "__main__":

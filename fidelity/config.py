@@ -192,12 +192,19 @@ class ImpactConfig:
 
 @dataclass(frozen=True)
 class IntegratorConfig:
-    """``[integrator]``: method name and tolerances (atol dimensionless, DESIGN.md)."""
+    """``[integrator]``: method name and tolerances (atol dimensionless, DESIGN.md).
+
+    ``tide_events``: method "dop853" with the simple model's secondary-frame form only: cut the steps
+    at the edges of the tidal band (kernels/simple_bframe.py ``bframe_tide_event``) instead of leaving
+    them to the error control. Same equations; off by default because for the Didymos scenarios the
+    band is never entered (bench/bench_simple.py measures it).
+    """
 
     method: str = "dop853"
     rtol: float = 3e-13
     atol: float = 3e-13
     max_steps: int = 100_000_000
+    tide_events: bool = False
 
 
 @dataclass(frozen=True)

@@ -567,7 +567,7 @@ def iter_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
     n_chunks = int(math.ceil(ts.size / C))
     for i in range(first_chunk, n_chunks):
         res = integrate_chunk(mdl, state, ts[i * C:(i + 1) * C], method=it.method, rtol=it.rtol, atol=it.atol,
-                              max_steps=it.max_steps)
+                              max_steps=it.max_steps, tide_events=it.tide_events)
         state = res.state
         yield i, n_chunks, res, table_from_samples(mdl, res.t, res.Y)
         if res.status != 0:

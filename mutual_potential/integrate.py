@@ -170,13 +170,17 @@ def initial_state(model, y0, t0: float = 0.0, rtol: float = DEFAULT_RTOL,
 def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop853",
                     rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
                     max_steps: int = DEFAULT_MAX_STEPS, h_min: float = 0.0,
-                    step: Optional[float] = None) -> ChunkResult:
+                    step: Optional[float] = None, tide_events: bool = False) -> ChunkResult:
     """Integrate ``model`` from ``state`` and return dense-output samples at ``t_samples`` [s].
 
     t_samples must be increasing and not before the current time (samples inside the last step of
     the previous chunk are allowed: they come from its stored interpolant). max_steps limits step
     attempts in this chunk; h_min [s] is the step floor (status 1 below it). ``step`` [s]: fixed
     step of method "lgvi" only (see :func:`lgvi_step`); rtol/atol/h_min do not apply to it.
+    ``tide_events``: method "dop853" of a model with an internal form that has event location
+    (the simple model's secondary-frame form): cut the steps at the tidal torques' non-smooth points
+    (kernels.simple_bframe.bframe_tide_event) instead of letting the error control find them. Same
+    equations; ignored otherwise.
     """
     if method not in METHODS:
         raise IntegrationError(f"method must be one of {METHODS}, got {method!r}")
@@ -202,7 +206,8 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
         return _adams_chunk(model, state, ts, rtol, atol, int(max_steps), h_min)
     form = getattr(model, "internal", None)
     if form is not None:
-        return _internal_chunk(model, form, state, ts, rtol, atol, int(max_steps), h_min, has_pend)
+        return _internal_chunk(model, form, state, ts, rtol, atol, int(max_steps), h_min, has_pend,
+                               bool(tide_events))
     y = np.ascontiguousarray(state.y, dtype=np.float64)
     sc = atol_scale(y) if state.scale is None else np.asarray(state.scale, float)
     f = state.f
@@ -252,7 +257,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     return ChunkResult(t=ts[:nw].copy(), Y=Y[:nw].copy(), state=new, status=status, message=msg)
 
 
-def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pend):
+def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pend, events):
     """Method "dop853" in the model's internal variables (Model.internal): integrate z, convert the
     samples and the final state to the common state."""
     sc = atol_scale(state.y) if state.scale is None else np.asarray(state.scale, float)
@@ -291,7 +296,7 @@ def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pe
         model.args, float(state.t), z, np.ascontiguousarray(f), float(h), ts,
         float(rtol), atol_v, int(max_steps), float(h_min),
         float(state.dense_t_old if has_pend else 0.0), float(state.dense_h if has_pend else 0.0),
-        pY, pF, Z, z_end, f_end, zold_end, F_end)
+        pY, pF, Z, z_end, f_end, zold_end, F_end, events)
     y_end = form.from_internal(z_end, y_ref)[0]
     new = IntegratorState(t=float(t_end), y=y_end, h=float(h_end), nfev=state.nfev + nfev0 + int(nfev),
                           naccept=state.naccept + int(nacc), nreject=state.nreject + int(nrej),

@@ -238,7 +238,8 @@ class InternalForm:
 
     name : label of the form; n : its length; rhs, guard : numba dispatchers over the internal state
     (same signatures as Model.rhs/guard, same ``args``); chunk_driver, step_driver : cached DOP853
-    drivers bound to them; to_internal(y (20,)) -> z (n,); from_internal(Z (k, n), y_ref (20,)) -> Y
+    drivers bound to them (chunk_driver takes kernels.dop853.dop853_chunk's arguments without rhs and
+    guard, plus a final bool ``events``: locate the form's event function's roots); to_internal(y (20,)) -> z (n,); from_internal(Z (k, n), y_ref (20,)) -> Y
     (k, 20), y_ref supplying what the internal form holds constant (the simple model: QA);
     scale(sc (20,)) -> (n,): the dimensionless-atol scale of the internal components.
     """

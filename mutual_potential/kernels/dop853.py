@@ -155,10 +155,48 @@ def _dense_coeffs(rhs, args, t_old, h, y_old, y_new, f_new, K, work, F):
 
 
 @njit(cache=True)
+def no_event(h, y0, f0, y1, f1, args, work):
+    """Event function that never fires (dop853_chunk without events)."""
+    return 1.0
+
+
+@njit(cache=True)
+def hermite(s, h, y0, f0, y1, f1, out):
+    """Cubic Hermite interpolant at fraction s in [0, 1] of a step of length h [s] from (y0, f0) to
+    (y1, f1) into out (for locating events on a trial step, which has no dense output yet)."""
+    s2 = s * s
+    s3 = s2 * s
+    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+    h10 = (s3 - 2.0 * s2 + s) * h
+    h01 = -2.0 * s3 + 3.0 * s2
+    h11 = (s3 - s2) * h
+    for i in range(y0.size):
+        out[i] = h00 * y0[i] + h10 * f0[i] + h01 * y1[i] + h11 * f1[i]
+
+
+@njit(cache=True)
 def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                  pend_t_old, pend_h, pend_y_old, pend_F,
                  Y_out, y_end, f_end, yold_end, F_end):
+    """:func:`dop853_chunk_events` without events (the arguments are documented there)."""
+    return dop853_chunk_events(rhs, guard, no_event, False, args, t, y, f, h, t_samples, rtol, atol_v,
+                               max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
+                               Y_out, y_end, f_end, yold_end, F_end)
+
+
+@njit(cache=True)
+def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_samples, rtol, atol_v,
+                        max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
+                        Y_out, y_end, f_end, yold_end, F_end):
     """Advance from (t, y, f=rhs(t,y), h) until the last of t_samples is covered.
+
+    Events (``use_events``): ``event(h, y0, f0, y1, f1, args, work) -> theta`` inspects a trial step
+    of length h from (y0, f0) to (y1, f1) (``work``: scratch (n,)) and returns the fraction theta
+    in (0, 1) of the step at which the rhs stops being smooth (e.g. the tidal torque's band edges,
+    simple_bframe.bframe_tide_event), or >= 1 for none. The trial is then discarded (counted as
+    rejected) and retried cut to theta h, so that no step straddles the non-smooth point; the step
+    after a cut starts again from the step size proposed before the cut. The equations are
+    unchanged: only where the steps fall.
 
     Parameters
     ----------
@@ -222,6 +260,8 @@ def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_step
         step_rejected = False
         accepted = False
         h_next = h
+        cut = False
+        h_before_cut = h
         while not accepted:
             if attempts >= max_steps:
                 status = ST_MAX_STEPS
@@ -246,6 +286,15 @@ def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_step
             rhs(t + h, y_new, args, f_new)
             K[N_STAGES, :] = f_new
             nfev += N_STAGES
+            if use_events and not cut:
+                theta = event(h, yc, fc, y_new, f_new, args, work)
+                if theta < 1.0:
+                    if theta * h >= max(h_min, 100.0 * _EPS * abs(t)):
+                        cut = True
+                        h_before_cut = h
+                        h = theta * h
+                        nreject += 1
+                        continue
             # error estimate
             for i in range(n):
                 e5v[i] = 0.0
@@ -277,6 +326,8 @@ def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_step
                 if step_rejected:
                     factor = min(1.0, factor)
                 h_next = h * factor
+                if cut and not step_rejected:
+                    h_next = max(h_next, h_before_cut)
                 accepted = True
             else:
                 if math.isfinite(err):

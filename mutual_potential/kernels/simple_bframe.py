@@ -43,6 +43,8 @@ from numba import njit
 
 from .eom import assemble_bframe_rhs_s
 from .frames import dcm_from_quat_s, mtv_s, mv_s
+from . import dop853 as _dop
+from . import tides as _td
 from .maccullagh import maccullagh_s
 from .simple_rhs import GUARD_COLLISION, GUARD_NONFINITE, GUARD_OK, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL
 
@@ -114,3 +116,129 @@ def bframe_scale(sc, out):
         out[9 + i] = sc[17]
     for i in range(12, 16):
         out[i] = 1.0
+
+
+@njit(cache=True, inline="always")
+def _perp_and_band(z, wx, wy, wz, K, tau, Iz):
+    """(phidot_perp (3), delta) of one body with inertial spin w (B components) at state z:
+    phidot = w - R x V / r^2, its part normal to R (note §B.2), and the band half-width
+    delta = Gamma0 tau / Iz = K tau / (Iz r^6) [rad/s] (note §B.3)."""
+    rx, ry, rz = z[0], z[1], z[2]
+    r2 = rx * rx + ry * ry + rz * rz
+    ir2 = 1.0 / r2
+    hx = ry * z[5] - rz * z[4]
+    hy = rz * z[3] - rx * z[5]
+    hz = rx * z[4] - ry * z[3]
+    px, py, pz = wx - hx * ir2, wy - hy * ir2, wz - hz * ir2
+    pr = (px * rx + py * ry + pz * rz) * ir2
+    return px - pr * rx, py - pr * ry, pz - pr * rz, K * tau / (Iz * r2 * r2 * r2)
+
+
+@njit(cache=True)
+def _band_gap(z, body, tp):
+    """|phidot_perp|^2 - delta^2 [rad^2 s^-2] of body 0 (A) or 1 (B) at state z (< 0: inside the band)."""
+    if body == 1:
+        wx, wy, wz = z[9], z[10], z[11]
+        K, tau, Iz = tp[_td.TP_K_B], tp[_td.TP_TAU_B], tp[_td.TP_IZ_B]
+    else:
+        wx, wy, wz = _wa_in_b(z)
+        K, tau, Iz = tp[_td.TP_K_A], tp[_td.TP_TAU_A], tp[_td.TP_IZ_A]
+    px, py, pz, d = _perp_and_band(z, wx, wy, wz, K, tau, Iz)
+    if int(tp[_td.TP_BAND]) == _td.BAND_NONE:
+        d = 0.0
+    return px * px + py * py + pz * pz - d * d, px, py, pz
+
+
+@njit(cache=True)
+def _root(body, tp, sign, a, b, fb, h, z0, f0, z1, f1, work):
+    """Fraction in (a, b] where sign * band_gap changes from > 0 (at a) to <= 0 (at b, value fb) on
+    the trial's Hermite interpolant (Illinois regula falsi); returns the end *past* the root, so
+    the cut step ends just beyond the band edge."""
+    if a == 0.0:
+        fa = sign * _band_gap(z0, body, tp)[0]
+    else:
+        _dop.hermite(a, h, z0, f0, z1, f1, work)
+        fa = sign * _band_gap(work, body, tp)[0]
+    side = 0
+    for _ in range(80):
+        if b - a <= 1e-12 * b:
+            break
+        c = (a * fb - b * fa) / (fb - fa)
+        if not (a < c < b):
+            c = 0.5 * (a + b)
+        _dop.hermite(c, h, z0, f0, z1, f1, work)
+        fc = sign * _band_gap(work, body, tp)[0]
+        if fc > 0.0:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        else:
+            b, fb = c, fc
+            if side == -1:
+                fa *= 0.5
+            side = -1
+    return b
+
+
+@njit(cache=True)
+def _body_theta(body, tp, h, z0, f0, z1, f1, work):
+    """First band edge of one body's tide inside the trial step, as a fraction (>= 1: none)."""
+    g0, p0x, p0y, p0z = _band_gap(z0, body, tp)
+    g1, p1x, p1y, p1z = _band_gap(z1, body, tp)
+    if g0 <= 0.0:
+        # inside the band (just past its entry): the exit
+        if g1 <= 0.0:
+            return 1.0
+        return _root(body, tp, -1.0, 0.0, 1.0, -g1, h, z0, f0, z1, f1, work)
+    if g1 <= 0.0:
+        return _root(body, tp, 1.0, 0.0, 1.0, g1, h, z0, f0, z1, f1, work)
+    # both ends outside: did the relative spin pass through the band in between (a reversal within
+    # the step)? Closest approach of phidot_perp to zero on the chord, checked on the interpolant.
+    dx, dy, dz = p1x - p0x, p1y - p0y, p1z - p0z
+    dd = dx * dx + dy * dy + dz * dz
+    if dd == 0.0:
+        return 1.0
+    s = -(p0x * dx + p0y * dy + p0z * dz) / dd
+    if not (0.0 < s < 1.0):
+        return 1.0
+    _dop.hermite(s, h, z0, f0, z1, f1, work)
+    gs = _band_gap(work, body, tp)[0]
+    if gs > 0.0:
+        return 1.0
+    return _root(body, tp, 1.0, 0.0, s, gs, h, z0, f0, z1, f1, work)
+
+
+@njit(cache=True)
+def bframe_tide_event(h, z0, f0, z1, f1, args, work):
+    """Event function of the tidal torques' band edges for kernels.dop853.dop853_chunk_events.
+
+    The constant-Q torque on body i is ``-Gamma0 phidot_perp/|phidot_perp|`` outside the band
+    ``|phidot_perp| <= delta`` and ``-Iz phidot_perp / tau`` inside (kernels/tides.py, note §B.3):
+    continuous, but its derivative jumps at the band's edges, and as the relative spin reverses
+    (libration) the torque swings from +Gamma0 to -Gamma0 within ``2 delta / |d phidot/dt|``
+    (seconds for Dimorphos, delta ~ 3e-10 rad/s): for a step of ~15 min a jump, which the error
+    control otherwise resolves by rejected and short steps. Switching function: the band gap
+    ``|phidot_perp|^2 - delta^2``; a step that starts outside and enters (or passes through: the
+    closest approach of phidot_perp to zero, on the chord between the step's ends, lies inside the
+    band) is cut at the entry; one that starts inside is cut at the exit. Returns the fraction of the
+    trial step (h [s], from (z0, f0) to (z1, f1); work: scratch (16,)), >= 1 for no event.
+    Band "none": delta = 0 (the reversal itself, where the torque jumps). For band measure "full" the
+    same surfaces are used (identical for planar libration; elsewhere only the step placement is less
+    favourable, the model is the same).
+    """
+    tp = args[1]
+    theta = 1.0
+    if tp[_td.TP_ON_B] != 0.0:
+        theta = min(theta, _body_theta(1, tp, h, z0, f0, z1, f1, work))
+    if tp[_td.TP_ON_A] != 0.0:
+        theta = min(theta, _body_theta(0, tp, h, z0, f0, z1, f1, work))
+    return theta
+
+
+@njit(cache=True, inline="always")
+def _wa_in_b(z):
+    """The primary's spin (z[6:9], N components) in B components."""
+    nb = 1.0 / math.sqrt(z[12] * z[12] + z[13] * z[13] + z[14] * z[14] + z[15] * z[15])
+    RB = dcm_from_quat_s(z[12] * nb, z[13] * nb, z[14] * nb, z[15] * nb)
+    return mtv_s(RB, z[6], z[7], z[8])
