@@ -109,3 +109,49 @@ def test_chunked_equals_continuous():
 def test_unknown_formulation_is_refused():
     with pytest.raises(models.SpecError, match="formulation"):
         models.build_model("simple", _system(), formulation="rotating")
+
+
+def _planar_librating(s, r=1200.0):
+    """Planar kick (radial + along-track) of the synchronous state: the relative spin phidot is along
+    the orbit normal and reverses twice per libration cycle, so the tidal band is crossed exactly."""
+    Ib = np.array(s.secondary.inertia) / s.secondary.mass
+    th = math.sqrt(s.mu / r ** 3 * (1 + 1.5 / r ** 2 * (Ib[2] + Ib[1] - 2 * Ib[0])))
+    return pack_state([-r, 0, 0], [1.1e-4, -r * th - 1.9e-3, 0], WA=[0, 0, 7.7e-4], WB=[0, 0, th])
+
+
+def test_tide_events_do_not_change_the_model():
+    s = _system(tides=True, npa=False)
+    m = models.build_model("simple", s)
+    y0 = _planar_librating(s)
+    t = np.linspace(0, 3 * DAY, 25)
+    out = {}
+    for ev in (False, True):
+        st = integrate.initial_state(m, y0)
+        res = integrate.integrate_chunk(m, st, t, tide_events=ev)
+        assert res.status == 0, res.message
+        out[ev] = res
+    # the same ODE with the steps placed differently, each at rtol 3e-13 over ~6 orbits: within
+    # ~1e-11 relative of each other; 1e-9 of |R| and of n leaves margin for the chaotic libration
+    # phase. A changed torque (e.g. the band dropped at a cut) would shift the spin by the tidal
+    # impulse ~1e-13 rad/s^2 x 1e4 s = 1e-9 rad/s = 7e-6 of n: far outside.
+    d = out[True].Y - out[False].Y
+    assert np.max(np.abs(d[:, 0:3])) < 1e-9 * 1200.0
+    assert np.max(np.abs(d[:, 17:20])) < 1e-9 * 1.5e-4
+    # the events did cut steps (rejected counts include the cut trials)
+    assert out[True].state.naccept != out[False].state.naccept
+
+
+def test_tide_events_chunked_equals_continuous():
+    s = _system(tides=True, npa=False)
+    m = models.build_model("simple", s)
+    y0 = _planar_librating(s)
+    t = np.linspace(0, 2 * DAY, 49)
+    whole = integrate.integrate_chunk(m, integrate.initial_state(m, y0), t, tide_events=True)
+    st = integrate.initial_state(m, y0)
+    parts = []
+    for sl in (slice(0, 7), slice(7, 30), slice(30, 49)):
+        r = integrate.integrate_chunk(m, st, t[sl], tide_events=True)
+        parts.append(r.Y)
+        st = r.state
+    assert np.array_equal(np.vstack(parts), whole.Y)
+    assert st.naccept == whole.state.naccept and st.nreject == whole.state.nreject

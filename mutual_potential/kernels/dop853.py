@@ -155,12 +155,6 @@ def _dense_coeffs(rhs, args, t_old, h, y_old, y_new, f_new, K, work, F):
 
 
 @njit(cache=True)
-def no_event(h, y0, f0, y1, f1, args, work):
-    """Event function that never fires (dop853_chunk without events)."""
-    return 1.0
-
-
-@njit(cache=True)
 def hermite(s, h, y0, f0, y1, f1, out):
     """Cubic Hermite interpolant at fraction s in [0, 1] of a step of length h [s] from (y0, f0) to
     (y1, f1) into out (for locating events on a trial step, which has no dense output yet)."""
@@ -179,7 +173,9 @@ def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_step
                  pend_t_old, pend_h, pend_y_old, pend_F,
                  Y_out, y_end, f_end, yold_end, F_end):
     """:func:`dop853_chunk_events` without events (the arguments are documented there)."""
-    return dop853_chunk_events(rhs, guard, no_event, False, args, t, y, f, h, t_samples, rtol, atol_v,
+    # event=None: numba prunes the event branch at compile time (no dispatcher value is referenced
+    # here, which would make every driver built on this function uncacheable)
+    return dop853_chunk_events(rhs, guard, None, False, args, t, y, f, h, t_samples, rtol, atol_v,
                                max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
                                Y_out, y_end, f_end, yold_end, F_end)
 
@@ -190,7 +186,7 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
                         Y_out, y_end, f_end, yold_end, F_end):
     """Advance from (t, y, f=rhs(t,y), h) until the last of t_samples is covered.
 
-    Events (``use_events``): ``event(h, y0, f0, y1, f1, args, work) -> theta`` inspects a trial step
+    Events (``use_events``; ``event`` None: compiled without): ``event(h, y0, f0, y1, f1, args, work) -> theta`` inspects a trial step
     of length h from (y0, f0) to (y1, f1) (``work``: scratch (n,)) and returns the fraction theta
     in (0, 1) of the step at which the rhs stops being smooth (e.g. the tidal torque's band edges,
     simple_bframe.bframe_tide_event), or >= 1 for none. The trial is then discarded (counted as
@@ -286,10 +282,10 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
             rhs(t + h, y_new, args, f_new)
             K[N_STAGES, :] = f_new
             nfev += N_STAGES
-            if use_events and not cut:
-                theta = event(h, yc, fc, y_new, f_new, args, work)
-                if theta < 1.0:
-                    if theta * h >= max(h_min, 100.0 * _EPS * abs(t)):
+            if event is not None:
+                if use_events and not cut:
+                    theta = event(h, yc, fc, y_new, f_new, args, work)
+                    if theta < 1.0 and theta * h >= max(h_min, 100.0 * _EPS * abs(t)):
                         cut = True
                         h_before_cut = h
                         h = theta * h
