@@ -190,6 +190,11 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     if initial_from not in ("each",) + models:
         raise ConfigError("initial_from", f"must be one of the compared models {list(models)} or 'each', "
                           f"got {initial_from!r}")
+    # cold numba cache: compile the first-run model's kernels in a second process while this one
+    # builds the reference set-up (comparisons/warmup.py; a no-op on a warm install)
+    from comparisons import warmup as _warmup
+    warm = (_warmup.start(scenario, models[0], model_options)
+            if len(models) > 1 and initial_from not in ("each", models[0]) else None)
     # "each": every model from its own equilibrium + the same impact (the paper's set-up, Meyer+23 §5),
     # which isolates the direct effect of the primary's figure from the initial-state mismatch
     y_pre, y0, ref_setup = common_initial_state(scenario, models[-1] if initial_from == "each" else initial_from,
@@ -260,6 +265,7 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
             diffed[0] = k0 + m
 
         try:
+            _warmup.finish(warm)
             for i, (lab, model) in enumerate(zip(labels, models)):
                 offset = [0]
 
