@@ -207,12 +207,18 @@ class RunConfig:
     Exactly one of ``years`` / ``days``. ``separation_m``, ``primary_period_h`` and
     ``orbit_period_h`` are Meyer+23 Table 1 values; ``orbit_period_h`` is the target of the
     stroboscopic density fit (note §E.5), done only when ``fit_density`` is true.
+    ``output`` (:data:`OUTPUT_MODES`, default ``"both"``) chooses the sample files of a run with an
+    output directory: ``timeseries.parquet`` (every sample), ``envelope.parquet`` (min/max/mean per
+    window of ``envelope_window_s`` seconds, fidelity.envelope; default 5 d, several beat periods
+    of the forced and free libration) or both.
     """
 
     years: float | None = None
     days: float | None = None
     output_cadence_s: float = 600.0
     chunk_samples: int = 2048
+    output: str = "both"
+    envelope_window_s: float = 432000.0
     separation_m: float = 1200.0
     primary_period_h: float = 2.26
     orbit_period_h: float = 11.92
@@ -274,6 +280,8 @@ TOP_LEVEL_KEYS = ("name", "description")
 ALL_TOP = tuple(SECTIONS) + ("options",) + TOP_LEVEL_KEYS
 
 FIT_METHODS = ("closed-form", "stroboscopic")
+#: ``run.output``: which sample files a run writes (timeseries.parquet, envelope.parquet or both).
+OUTPUT_MODES = ("both", "timeseries", "envelope")
 
 
 @dataclass(frozen=True)
@@ -625,6 +633,8 @@ def _validate(s: Scenario) -> Scenario:
     if r.chunk_samples < 1:
         raise ConfigError("run.chunk_samples", f"must be >= 1, got {r.chunk_samples}")
     _choice("run.fit_method", r.fit_method, FIT_METHODS)
+    _choice("run.output", r.output, OUTPUT_MODES)
+    _positive("run.envelope_window_s", r.envelope_window_s)
 
     ini = s.initial_state
     ext_a, ext_b = body_extent_m(primary), body_extent_m(secondary)

@@ -18,7 +18,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 import pyarrow as pa
@@ -37,6 +37,10 @@ __all__ = [
     "part_path",
     "list_parts",
     "consolidate_parts",
+    "iter_parts",
+    "TimeseriesWriter",
+    "PART_WRITE_OPTIONS",
+    "TIMESERIES_WRITE_OPTIONS",
     "encode_value",
     "decode_value",
     "encode_integrator_state",
@@ -133,20 +137,81 @@ def _tmp_name(path: Path) -> Path:
     return Path(name)
 
 
-def write_parquet_atomic(path: str | os.PathLike, table: Mapping[str, np.ndarray]) -> Path:
-    """Write a column dict as Parquet via a temporary file and ``os.replace``."""
+#: Parquet writer options. Parts are temporary and read back once: plain encoding, no compression
+#: (fastest to write and read; dictionary encoding of float columns costs ~10x the write time and
+#: gains nothing). timeseries.parquet: plain encoding + snappy (~15 % smaller, ~2x slower to write
+#: than uncompressed, still ~1 M rows/s; measured by bench/bench_long_run.py).
+PART_WRITE_OPTIONS = {"compression": "none", "use_dictionary": False}
+TIMESERIES_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False}
+
+
+def _arrow_table(table: Mapping[str, np.ndarray]) -> pa.Table:
+    return pa.Table.from_arrays([pa.array(np.asarray(table[c], dtype=np.float64)) for c in COLUMNS],
+                                schema=_schema())
+
+
+def write_parquet_atomic(path: str | os.PathLike, table: Mapping[str, np.ndarray], **options) -> Path:
+    """Write a column dict as Parquet via a temporary file and ``os.replace``.
+
+    ``options`` go to ``pyarrow.parquet.write_table`` (default :data:`TIMESERIES_WRITE_OPTIONS`).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrow = pa.Table.from_arrays([pa.array(np.asarray(table[c], dtype=np.float64)) for c in COLUMNS],
-                                 schema=_schema())
+    arrow = _arrow_table(table)
     tmp = _tmp_name(path)
     try:
-        pq.write_table(arrow, tmp)
+        pq.write_table(arrow, tmp, **(options or TIMESERIES_WRITE_OPTIONS))
         os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+class TimeseriesWriter:
+    """Streaming, atomic writer of ``timeseries.parquet``: one row group per :meth:`write` call.
+
+    Rows go to a temporary file in the target's directory (``pyarrow.parquet.ParquetWriter``);
+    :meth:`close` finishes the file and renames it onto ``path`` (``os.replace``), :meth:`abort`
+    deletes it, so ``path`` is either the previous complete file or the new complete one. Memory:
+    one row group (the table passed to :meth:`write`), never the whole run. Also a context
+    manager (aborts on an exception).
+    """
+
+    def __init__(self, path: str | os.PathLike, **options):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = _tmp_name(self.path)
+        self.n_rows = 0
+        self._w = pq.ParquetWriter(self.tmp, _schema(), **(options or TIMESERIES_WRITE_OPTIONS))
+
+    def write(self, table: Mapping[str, np.ndarray]) -> None:
+        n = int(np.asarray(table["t_s"]).size)
+        if n:
+            self._w.write_table(_arrow_table(table))
+            self.n_rows += n
+
+    def close(self) -> Path:
+        self._w.close()
+        os.replace(self.tmp, self.path)
+        return self.path
+
+    def abort(self) -> None:
+        try:
+            self._w.close()
+        finally:
+            if self.tmp.exists():
+                self.tmp.unlink()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
 
 
 def read_parquet(path: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -203,15 +268,28 @@ def list_parts(out_dir: str | os.PathLike) -> list[Path]:
     return sorted(p for p in d.glob("part-*.parquet"))
 
 
-def consolidate_parts(out_dir: str | os.PathLike, n_parts: int | None = None) -> dict[str, np.ndarray]:
-    """Concatenate the first ``n_parts`` parts (all if None) into ``DIR/timeseries.parquet``
-    (atomically) and return the table."""
+def iter_parts(parts) -> "Iterator[dict[str, np.ndarray]]":
+    """Read part files one at a time (column dicts), in the given order."""
+    for p in parts:
+        yield read_parquet(p)
+
+
+def consolidate_parts(out_dir: str | os.PathLike, n_parts: int | None = None, sinks=()) -> int:
+    """Stream the part files (all, or the first ``n_parts`` in chunk order) into
+    ``DIR/timeseries.parquet`` (atomically, one row group per part) and return the number of rows.
+
+    Only one part is in memory at a time; each part table is also passed to every ``sink(table)``
+    (e.g. the summary statistics and the envelope reducer), so one read of the parts serves all.
+    """
     parts = list_parts(out_dir)
     if n_parts is not None:
-        parts = [part_path(out_dir, i) for i in range(n_parts)]
-    table = concat_tables(read_parquet(p) for p in parts)
-    write_parquet_atomic(Path(out_dir) / "timeseries.parquet", table)
-    return table
+        parts = parts[:n_parts]
+    with TimeseriesWriter(Path(out_dir) / "timeseries.parquet") as w:
+        for tb in iter_parts(parts):
+            w.write(tb)
+            for sink in sinks:
+                sink(tb)
+    return w.n_rows
 
 
 # ------------------------------------------------------------------------ exact serialisation
@@ -297,24 +375,8 @@ def conservation_errors(table: Mapping[str, np.ndarray], reduced_mass: float | N
     With dissipation on these measure the dissipated fraction plus integration error (H stays
     conserved by construction of the tidal torques, note §B.4; E does not).
     """
-    E = np.asarray(table["energy_total_J"])
-    keys = ("max_rel_energy_error", "max_rel_H_error", "final_rel_energy_change", "final_rel_H_change",
-            "max_energy_error_over_free", "max_H_error_over_orbital")
-    if E.size == 0:
-        return dict.fromkeys(keys)
-    H = np.column_stack([table["Hx"], table["Hy"], table["Hz"]])
-    dE = np.abs(E - E[0])
-    dH = np.linalg.norm(H - H[0], axis=1)
-    out = {
-        "max_rel_energy_error": float(np.max(dE) / abs(E[0])),
-        "max_rel_H_error": float(np.max(dH) / np.linalg.norm(H[0])),
-        "final_rel_energy_change": float((E[-1] - E[0]) / abs(E[0])),
-        "final_rel_H_change": float(dH[-1] / np.linalg.norm(H[0])),
-        "max_energy_error_over_free": float(np.max(dE) / abs(table["energy_free_J"][0])),
-        "max_H_error_over_orbital": None,
-    }
-    if reduced_mass is not None:
-        R0 = np.array([table["rx_m"][0], table["ry_m"][0], table["rz_m"][0]])
-        V0 = np.array([table["vx_m_s"][0], table["vy_m_s"][0], table["vz_m_s"][0]])
-        out["max_H_error_over_orbital"] = float(np.max(dH) / (reduced_mass * np.linalg.norm(np.cross(R0, V0))))
-    return out
+    from fidelity.runstats import RunStats  # the one implementation (streaming; here in one update)
+
+    st = RunStats(None, reduced_mass)
+    st.update(table)
+    return st.conservation()

@@ -9,11 +9,14 @@ In-process API (used by ``fidelity run`` and by comparisons/studies)::
 
 Chunking (DESIGN.md "Integration API"): the output samples are ``t_k = k * output_cadence_s``
 (k = 0..n, plus the end time if it is not on the grid); chunk ``i`` holds samples
-``[i C, (i+1) C)`` with ``C = run.chunk_samples``, independent of where a run was interrupted. After
-each chunk the driver writes ``DIR/parts/part-NNNNNN.parquet`` and ``DIR/checkpoint.json`` (both
-atomically; floats of the integrator state as ``float.hex``). At the end — also after a failure, a
-callback exception or Ctrl-C — the parts are consolidated into ``DIR/timeseries.parquet`` and
-``DIR/summary.json`` is written. :func:`resume_run` continues from the checkpoint and produces a
+``[i C, (i+1) C)`` with ``C = run.chunk_samples``, independent of where a run was interrupted. Whole
+chunks are buffered and written as ``DIR/parts/part-NNNNNN.parquet`` (NNNNNN = first chunk of the
+part; :data:`PART_ROWS` samples or :data:`PART_FLUSH_S` of wall time per part), each followed by
+``DIR/checkpoint.json`` (both atomically; floats of the integrator state as ``float.hex``). At the
+end — also after a failure, a callback exception or Ctrl-C — the buffer is written, then one
+streaming pass over the parts writes ``DIR/timeseries.parquet`` (one row group per part) and/or
+``DIR/envelope.parquet`` (``run.output``) and the statistics of ``DIR/summary.json``; no step holds
+the whole run in memory (memory is independent of the run length). :func:`resume_run` continues from the checkpoint and produces a
 result bit-identical to an uninterrupted run.
 
 Everything model-specific goes through ``mutual_potential.models.build_model`` and
@@ -31,20 +34,24 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Mapping
 from typing import Callable
 
 import numpy as np
 
 from fidelity import __version__
 from fidelity.config import ConfigError, Scenario, parse_scenario
+from fidelity.envelope import EnvelopeReducer, concat_envelopes, write_envelope_atomic
 from fidelity.output import (
+    PART_WRITE_OPTIONS,
     concat_tables,
     consolidate_parts,
-    conservation_errors,
     decode_integrator_state,
+    empty_table,
     decode_value,
     encode_integrator_state,
     encode_value,
+    iter_parts,
     list_parts,
     part_path,
     read_json,
@@ -52,6 +59,7 @@ from fidelity.output import (
     write_json_atomic,
     write_parquet_atomic,
 )
+from fidelity.runstats import RunStats
 from fidelity.setup import Setup, build_setup, osculating_elements
 from fidelity.units import YEAR_S
 
@@ -102,8 +110,10 @@ class ChunkInfo:
 class RunResult:
     """Outcome of a run.
 
-    table : dict[str, ndarray]
-        Every output column (DESIGN.md Output contract), all samples produced.
+    table : Mapping[str, ndarray]
+        Every output column (DESIGN.md Output contract), all samples produced. With an output
+        directory a :class:`ParquetColumns` view of timeseries.parquet (a column is read when
+        accessed; empty with ``run.output = "envelope"``), else the arrays in memory.
     summary : dict
         The content of summary.json.
     status : str
@@ -116,15 +126,19 @@ class RunResult:
         steps, 10 collision, 11 expansion limit).
     out_dir : Path or None
     setup : Setup
+    envelope : dict[str, ndarray] or None
+        The run's envelope (fidelity.envelope columns; also envelope.parquet unless ``run.output =
+        "timeseries"``), windows of ``run.envelope_window_s`` from t = 0.
     """
 
-    table: dict
+    table: Mapping
     summary: dict
     status: str
     message: str
     integrator_status: int
     out_dir: Path | None
     setup: Setup
+    envelope: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -324,49 +338,6 @@ def _resolved(setup: Setup, model) -> dict:
     return out
 
 
-def _tidal_bookkeeping(model, table) -> dict | None:
-    """Energy removed by the tides, by trapezoid quadrature of the sampled tidal power (note §B.4).
-
-    P_tide = -sum_i |Gamma_i| |phidot_i,perp| (kernels.tides.tidal_power, N components). Compared
-    with the change of the total energy; the difference is NPA dissipation plus integration and
-    quadrature error (the quadrature of a power that reverses sign twice per libration cycle at the
-    sample cadence is only approximate).
-    """
-    if not getattr(model.system.tides, "enabled", False) or table["t_s"].size < 2:
-        return None
-    from mutual_potential.kernels import tides as tk
-
-    def to_n(b: str, w: str) -> np.ndarray:
-        """Body-frame rates -> N components, v' = v + 2 q0 (q x v) + 2 q x (q x v) (unit q)."""
-        q0 = table[f"q{b}_w"][:, None]
-        q = np.column_stack([table[f"q{b}_{c}"] for c in "xyz"])
-        v = np.column_stack([table[f"{w}_{c}"] for c in "xyz"])
-        qv = np.cross(q, v)
-        return v + 2.0 * q0 * qv + 2.0 * np.cross(q, qv)
-
-    t = table["t_s"]
-    Rn = np.column_stack([table["rx_m"], table["ry_m"], table["rz_m"]])
-    Vn = np.column_stack([table["vx_m_s"], table["vy_m_s"], table["vz_m_s"]])
-    wa, wb = to_n("A", "wA"), to_n("B", "wB")
-    P = np.array([tk.tidal_power(Rn[k], Vn[k], wa[k], wb[k], model.tide_p) for k in range(t.size)])
-    work = float(np.sum(0.5 * (P[1:] + P[:-1]) * np.diff(t)))
-    dE = float(table["energy_total_J"][-1] - table["energy_total_J"][0])
-    return {"tidal_work_J": work, "energy_change_J": dE, "residual_J": dE - work,
-            "mean_tidal_power_W": work / float(t[-1] - t[0]),
-            "method": "trapezoid quadrature of sampled tidal power"}
-
-
-def _final_metrics(table) -> dict:
-    t = table["t_s"]
-    if t.size == 0:
-        return {}
-    last_year = t >= t[-1] - YEAR_S
-    return {"t_end_s": float(t[-1]), "a_m": float(table["a_m"][-1]), "e": float(table["e"][-1]),
-            "separation_m": float(table["separation_m"][-1]),
-            "libration_amplitude_rad": float(np.max(np.abs(table["libration_rad"][last_year]))),
-            "libration_window_s": float(t[-1] - t[last_year][0])}
-
-
 # --------------------------------------------------------------------------------------------
 # Driver
 # --------------------------------------------------------------------------------------------
@@ -526,11 +497,14 @@ def resume_run(out_dir: str | os.PathLike, progress=None, callback=None) -> RunR
         first = int(ck["next_chunk"])
         wall = float.fromhex(ck["wall_time_s"])
         if ck.get("status") in ("completed", "failed"):
+            if not list_parts(out) and scenario.run.output == "envelope" and (out / "summary.json").is_file():
+                return _result_from_files(setup, out)   # parts deleted after completion
             return _finalise(setup, mdl, out, None, state, first, ck["status"], int(ck["integrator_status"]),
                              ck["message"], wall, _n_chunks(scenario))
     else:  # killed before the first chunk finished
         it = scenario.integrator
         state, first, wall = initial_state(mdl, setup.y0, 0.0, rtol=it.rtol, atol=it.atol), 0, 0.0
+    _drop_stale_parts(out, first)
     return _drive(setup, mdl, model, opts, out, state, first_chunk=first, wall_before=wall,
                   progress=progress, callback=callback)
 
@@ -574,30 +548,85 @@ def iter_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
             return
 
 
+#: Part files: the driver buffers whole chunks and writes them as one part file (then the
+#: checkpoint) when the buffer holds >= PART_ROWS samples or PART_FLUSH_S seconds of wall time have
+#: passed since the last write, and always when the run ends, fails or is stopped. A few large
+#: parts instead of one per 2048-sample chunk: ~5 ms of fixed cost per Parquet file and per fsynced
+#: checkpoint would otherwise dominate a 10^7-sample run (bench/bench_long_run.py). Memory: at most
+#: one buffer (65 536 rows x 41 columns x 8 B = 21 MB). A kill loses at most the buffered chunks,
+#: which a resume recomputes bit-identically (the checkpoint is the state after the last part).
+PART_ROWS = 65536
+PART_FLUSH_S = 10.0
+
+
+class _PartBuffer:
+    """Whole chunks waiting to be written as one part ``parts/part-<first chunk>.parquet``."""
+
+    def __init__(self, out: Path):
+        self.out = out
+        self.tables: list[dict] = []
+        self.first: int | None = None
+        self.rows = 0
+        self.t_flush = time.monotonic()
+
+    def add(self, index: int, table: dict) -> None:
+        if self.first is None:
+            self.first = index
+        self.tables.append(table)
+        self.rows += int(table["t_s"].size)
+
+    def due(self) -> bool:
+        return self.rows >= PART_ROWS or (self.tables and time.monotonic() - self.t_flush >= PART_FLUSH_S)
+
+    def flush(self) -> None:
+        if self.tables:
+            tb = self.tables[0] if len(self.tables) == 1 else concat_tables(self.tables)
+            write_parquet_atomic(part_path(self.out, self.first), tb, **PART_WRITE_OPTIONS)
+        self.tables, self.first, self.rows = [], None, 0
+        self.t_flush = time.monotonic()
+
+
+def _drop_stale_parts(out: Path, first_chunk: int) -> None:
+    """Remove parts starting at or after ``first_chunk`` (written by a run killed between a part and
+    its checkpoint): the resumed run writes those samples again."""
+    for p in list_parts(out):
+        if int(p.stem.split("-")[1]) >= first_chunk:
+            p.unlink()
+
+
 def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state, *, first_chunk: int,
            wall_before: float, progress, callback, recorder=None, record_as: str | None = None) -> RunResult:
+    """The chunk loop: integrate, buffer/write parts and checkpoints (``out``) or keep the tables
+    (in memory), feed the recorder, progress and callback; then :func:`_finalise`."""
     sc = setup.scenario
     ts = sample_times(sc.run.duration_s, sc.run.output_cadence_s)
     n_chunks = _n_chunks(sc)
     fp = _fingerprint(sc, model, model_options)
-    tables = []
+    tables = []                                  # in-memory runs only
+    buf = _PartBuffer(out) if out is not None else None
     status, istatus, message = "completed", 0, "done"
+    ck_message = "done"
     t_wall0 = time.monotonic()
     reraise = None
     i = first_chunk
+    nxt = first_chunk                            # next chunk to integrate after the buffered ones
     try:
         for i, _, res, tb in iter_chunks(setup, mdl, state, first_chunk):
             state = res.state
             failed = res.status != 0
+            ck_message = res.message
             if failed:
                 status, istatus, message = "failed", res.status, res.message
             if out is not None:
                 if res.t.size or not failed:
-                    write_parquet_atomic(part_path(out, i), tb)
+                    buf.add(i, tb)
                 nxt = i + 1 if (res.t.size or not failed) else i
-                _checkpoint(out, fp, state, nxt, "failed" if failed else "running", res.status, res.message,
-                            wall_before + time.monotonic() - t_wall0)
-            tables.append(tb)
+                if not failed and buf.due():
+                    buf.flush()
+                    _checkpoint(out, fp, state, nxt, "running", res.status, res.message,
+                                wall_before + time.monotonic() - t_wall0)
+            else:
+                tables.append(tb)
             i += 1                       # chunks done (the iterator restarts from its own index)
             if recorder is not None and res.t.size:
                 recorder.write_batch(record_as or model, res.t, tb)
@@ -615,31 +644,110 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
     except BaseException as exc:  # callback or I/O error: finalise, then re-raise
         status, message, reraise = "stopped", f"stopped by exception: {type(exc).__name__}: {exc}", exc
     wall = wall_before + time.monotonic() - t_wall0
-    if out is not None and status == "completed":
-        _checkpoint(out, fp, state, n_chunks, "completed", 0, "done", wall)
-    result = _finalise(setup, mdl, out, tables if first_chunk == 0 else None, state, i, status, istatus, message,
+    if out is not None:
+        buf.flush()                  # every sample produced so far, then the matching checkpoint
+        if status == "completed":
+            _checkpoint(out, fp, state, n_chunks, "completed", 0, "done", wall)
+        elif status == "failed":
+            _checkpoint(out, fp, state, nxt, "failed", istatus, message, wall)
+        else:
+            _checkpoint(out, fp, state, nxt, "running", 0, ck_message, wall)
+    result = _finalise(setup, mdl, out, tables if out is None else None, state, i, status, istatus, message,
                        wall, n_chunks)
     if reraise is not None:
         raise reraise
     return result
 
 
+class ParquetColumns(Mapping):
+    """Read-only column mapping of a Parquet file: a column is read when first accessed (then cached).
+
+    ``RunResult.table`` of a run with an output directory, so a 10^7-sample run is not loaded unless
+    the caller asks for its columns (``res.table["e"]`` reads only ``e``)."""
+
+    def __init__(self, path: Path):
+        import pyarrow.parquet as pq
+
+        self.path = Path(path)
+        self._names = tuple(pq.read_schema(self.path).names)
+        self._cache: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self._cache:
+            if key not in self._names:
+                raise KeyError(key)
+            import pyarrow.parquet as pq
+
+            self._cache[key] = pq.read_table(self.path, columns=[key]).column(key).to_numpy()
+        return self._cache[key]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+def _last_time(parts) -> float | None:
+    """Time of the last sample in the part files (reads one column of the last non-empty part)."""
+    import pyarrow.parquet as pq
+
+    for p in reversed(parts):
+        t = pq.read_table(p, columns=["t_s"]).column("t_s").to_numpy()
+        if t.size:
+            return float(t[-1])
+    return None
+
+
 def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: int, status: str, istatus: int,
               message: str, wall: float, n_chunks: int) -> RunResult:
-    """Consolidate parts, compute the summary, write summary.json; return the RunResult."""
-    if out is not None:
-        table = consolidate_parts(out)
-    else:
-        table = concat_tables(tables or [])
+    """One streaming pass over the samples (the part files, or the in-memory tables): write
+    ``timeseries.parquet`` and/or ``envelope.parquet`` (``run.output``), accumulate the summary
+    statistics (fidelity.runstats), write summary.json; return the RunResult.
+
+    With an output directory only one part is in memory at a time; with ``run.output =
+    "envelope"`` the parts of a completed run are deleted (they are needed only to resume)."""
     sc = setup.scenario
     ts = sample_times(sc.run.duration_s, sc.run.output_cadence_s)
-    conservation = conservation_errors(table, reduced_mass=setup.system.reduced_mass)
+    mode = sc.run.output
+    want_ts, want_env = mode in ("both", "timeseries"), mode in ("both", "envelope")
     dissipative = bool(setup.system.tides.enabled or setup.system.npa.enabled)
+    tide_p = mdl.tide_p if getattr(setup.system.tides, "enabled", False) else None
+    parts = list_parts(out) if out is not None else None
+    if out is not None:
+        t_end = _last_time(parts)
+    else:
+        t_end = next((float(tb["t_s"][-1]) for tb in reversed(tables or []) if tb["t_s"].size), None)
+    stats = RunStats(t_end, reduced_mass=setup.system.reduced_mass, tide_p=tide_p)
+    env_red = EnvelopeReducer(sc.run.envelope_window_s, 0.0, t_end_s=float(ts[-1]) if ts[-1] > 0 else None)
+    env_rows = []
+
+    def sink(tb) -> None:
+        stats.update(tb)
+        if tb["t_s"].size:
+            env_rows.append(env_red.update(tb["t_s"], tb))
+
+    if out is not None:
+        if want_ts:
+            consolidate_parts(out, sinks=(sink,))
+        else:
+            for tb in iter_parts(parts):
+                sink(tb)
+    else:
+        table = concat_tables(tables or [])
+        sink(table)
+    env_rows.append(env_red.finish())
+    envelope = concat_envelopes(env_rows)
+    if out is not None and want_env:
+        write_envelope_atomic(out / "envelope.parquet", envelope, window_s=sc.run.envelope_window_s)
+    if out is not None:
+        table = ParquetColumns(out / "timeseries.parquet") if want_ts else empty_table()
+    conservation = stats.conservation()
     conservation["dissipation_on"] = dissipative
     conservation["note"] = ("dissipation on: energy change includes the physical dissipation; H is conserved "
                             "by the tidal and NPA torques" if dissipative else
                             "conservative run: both are integration errors")
-    tb = _tidal_bookkeeping(mdl, table)
+    tb = stats.tidal_bookkeeping()
     if tb is not None:
         conservation["tidal_bookkeeping"] = tb
     summary = {
@@ -651,18 +759,35 @@ def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: i
                      "fingerprint": sc.fingerprint(), "inputs": sc.to_dict()},
         "resolved": _resolved(setup, mdl),
         "run": {"duration_s": float(ts[-1]), "output_cadence_s": sc.run.output_cadence_s,
-                "n_samples_planned": int(ts.size), "n_samples": int(table["t_s"].size),
+                "n_samples_planned": int(ts.size), "n_samples": int(stats.n),
                 "chunk_samples": sc.run.chunk_samples, "n_chunks": n_chunks, "chunks_done": int(chunks_done),
-                "integration_time_s": float(state.t), "wall_time_s": wall},
+                "integration_time_s": float(state.t), "wall_time_s": wall, "output": mode,
+                "envelope_window_s": sc.run.envelope_window_s, "n_envelope_windows": int(envelope["t_start_s"].size)},
         "counters": {"nfev": int(state.nfev), "naccept": int(state.naccept), "nreject": int(state.nreject)},
         "conservation": conservation,
-        "final": _final_metrics(table),
+        "final": stats.final_metrics(),
         "provenance": _provenance(),
         "files": None,
     }
     if out is not None:
-        summary["files"] = {"timeseries": str(out / "timeseries.parquet"), "summary": str(out / "summary.json"),
+        summary["files"] = {"timeseries": str(out / "timeseries.parquet") if want_ts else None,
+                            "envelope": str(out / "envelope.parquet") if want_env else None,
+                            "summary": str(out / "summary.json"),
                             "checkpoint": str(out / "checkpoint.json"), "parts": str(out / "parts")}
         write_json_atomic(out / "summary.json", summary)
+        if not want_ts and status == "completed":
+            for p in parts:
+                p.unlink()
     return RunResult(table=table, summary=summary, status=status, message=message, integrator_status=istatus,
-                     out_dir=out, setup=setup)
+                     out_dir=out, setup=setup, envelope=envelope)
+
+
+def _result_from_files(setup: Setup, out: Path) -> RunResult:
+    """RunResult of a finished envelope-only run whose parts were deleted (nothing to re-finalise)."""
+    from fidelity.envelope import read_envelope
+
+    summary = read_json(out / "summary.json")
+    env = read_envelope(out / "envelope.parquet")[0] if (out / "envelope.parquet").is_file() else None
+    st = summary["status"]
+    return RunResult(table=empty_table(), summary=summary, status=st, message=summary["stop_reason"],
+                     integrator_status=int(summary["integrator_status"]), out_dir=out, setup=setup, envelope=env)

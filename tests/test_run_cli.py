@@ -81,7 +81,10 @@ def test_cli_run_output_contract(tmp_path, capsys):
     assert tb_["tidal_work_J"] < 0 and tb_["energy_change_J"] < 0
     assert tb_["energy_change_J"] == pytest.approx(tb_["tidal_work_J"], rel=0.02)
     assert s["provenance"]["version"]
-    assert not (out / "parts").exists() or len(list((out / "parts").glob("*.parquet"))) == 7
+    # the parts (several chunks per part file, fidelity.run.PART_ROWS) hold exactly the 49 samples
+    parts = sorted((out / "parts").glob("part-*.parquet"))
+    assert parts and sum(read_parquet(p)["t_s"].size for p in parts) == 49
+    assert (out / "envelope.parquet").is_file() and s["files"]["envelope"] == str(out / "envelope.parquet")
 
 
 def test_conservative_run_conserves(tmp_path):
