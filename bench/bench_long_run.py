@@ -1,0 +1,106 @@
+"""Long runs at scale: peak memory and wall time of ``fidelity run`` vs run length and cadence.
+
+Runs ``fidelity run didymos-stable --model simple --years Y --out TMP --quiet`` in a subprocess at
+the default 600-s cadence and at ``--set run.output_cadence_s=86400`` (same integration, 144x fewer
+samples), interleaved, ``--repeats`` times each, and prints for every run the wall time, the
+chunk-loop time from summary.json, the peak resident memory of the subprocess (``os.wait4``
+rusage of that child), the samples written, the throughput in samples/s and the sizes of
+timeseries.parquet and envelope.parquet; then the medians and the ratio
+wall(600 s) / wall(86400 s). Issue 9 targets: peak RSS <= 1.5 GB and ratio <= 2.5 for 200 yr.
+
+Every subprocess runs under an address-space limit (``--limit-gb``, default 8, ``RLIMIT_AS``) so
+a regression that holds the whole run in memory fails with MemoryError instead of exhausting the
+machine. The files of each run are deleted after it is measured.
+
+Usage::
+
+    python bench/bench_long_run.py [--years 200] [--repeats 3] [--output both] [--limit-gb 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _limit(gb: float):
+    def f():
+        lim = int(gb * 1e9)
+        resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
+    return f
+
+
+def run_once(years: float, cadence: float | None, output: str, limit_gb: float, workdir: Path) -> dict:
+    out = workdir / f"run-{cadence or 600:g}"
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-m", "fidelity.cli", "run", "didymos-stable", "--model", "simple", "--years", f"{years:g}",
+           "--out", str(out), "--quiet", "--set", f'run.output="{output}"']
+    if cadence is not None:
+        cmd += ["--set", f"run.output_cadence_s={cadence}"]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, preexec_fn=_limit(limit_gb), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _, status, ru = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    stdout, stderr = proc.stdout.read().decode(), proc.stderr.read().decode()
+    proc.stdout.close()
+    proc.stderr.close()
+    rc = os.waitstatus_to_exitcode(status)
+    if rc != 0:
+        raise RuntimeError(f"{' '.join(cmd)} -> exit {rc}\n{stdout}\n{stderr[-3000:]}")
+    s = json.loads((out / "summary.json").read_text())
+    size = lambda p: (out / p).stat().st_size if (out / p).is_file() else 0  # noqa: E731
+    rec = {"cadence_s": cadence or 600.0, "wall_s": wall, "loop_s": s["run"]["wall_time_s"],
+           "peak_rss_mb": ru.ru_maxrss / 1024.0, "n_samples": s["run"]["n_samples"],
+           "samples_per_s": s["run"]["n_samples"] / wall, "timeseries_mb": size("timeseries.parquet") / 1e6,
+           "envelope_mb": size("envelope.parquet") / 1e6, "n_windows": s["run"]["n_envelope_windows"]}
+    shutil.rmtree(out, ignore_errors=True)
+    return rec
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--years", type=float, default=200.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--output", default="both", choices=("both", "timeseries", "envelope"))
+    ap.add_argument("--limit-gb", type=float, default=8.0, help="RLIMIT_AS of each run [GB]")
+    ap.add_argument("--workdir", help="directory for the runs' files (default: a temporary directory)")
+    ap.add_argument("--json", help="also write the records to this JSON file")
+    a = ap.parse_args()
+    work = Path(a.workdir) if a.workdir else Path(tempfile.mkdtemp(prefix="bench-long-run-"))
+    work.mkdir(parents=True, exist_ok=True)
+    recs = {600.0: [], 86400.0: []}
+    print(f"fidelity run didymos-stable --model simple --years {a.years:g}, run.output = {a.output}, "
+          f"{a.repeats} repeats, RLIMIT_AS {a.limit_gb:g} GB")
+    print(f"{'cadence':>8} {'wall s':>8} {'loop s':>8} {'peak MB':>8} {'samples':>10} {'samples/s':>10} "
+          f"{'ts MB':>8} {'env MB':>7}")
+    for _ in range(a.repeats):
+        for cad in (None, 86400.0):  # interleaved: both cadences see the same machine load
+            r = run_once(a.years, cad, a.output, a.limit_gb, work)
+            recs[r["cadence_s"]].append(r)
+            print(f"{r['cadence_s']:>8g} {r['wall_s']:>8.1f} {r['loop_s']:>8.1f} {r['peak_rss_mb']:>8.0f} "
+                  f"{r['n_samples']:>10d} {r['samples_per_s']:>10.3g} {r['timeseries_mb']:>8.1f} "
+                  f"{r['envelope_mb']:>7.2f}", flush=True)
+    med = {c: {k: statistics.median(r[k] for r in v) for k in ("wall_s", "loop_s", "peak_rss_mb", "samples_per_s")}
+           for c, v in recs.items()}
+    ratio = med[600.0]["wall_s"] / med[86400.0]["wall_s"]
+    print(f"median wall: {med[600.0]['wall_s']:.1f} s (600 s cadence) vs {med[86400.0]['wall_s']:.1f} s "
+          f"(86400 s): ratio {ratio:.2f} (target <= 2.5)")
+    print(f"median peak RSS: {med[600.0]['peak_rss_mb']:.0f} MB (600 s) / {med[86400.0]['peak_rss_mb']:.0f} MB "
+          f"(86400 s) (target <= 1500 MB); throughput {med[600.0]['samples_per_s']:.3g} samples/s")
+    if a.json:
+        Path(a.json).write_text(json.dumps({"records": recs, "median": med, "ratio": ratio}, indent=2, default=str))
+    if not a.workdir:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
