@@ -85,6 +85,10 @@ def _cmd_compare(args) -> int:
             tag = {True: "pass", False: "FAIL", None: "n/a "}[c["passed"]]
             print(f"  [{tag}] {c['name']:<28s} |diff| = {c['value']:.4g} {c['unit']} (limit {c['limit']:.4g})")
     print(f"status        : {res.status}; wall time {res.wall_time_s:.1f} s (recording {res.record_time_s:.1f} s)")
+    from fidelity.setup import describe_primary_shape
+
+    for label, r in (res.results or {}).items():
+        print(f"primary {label:<6s}: {describe_primary_shape(r.summary)}")
     _print_files(out, res)
     return res.exit_code
 

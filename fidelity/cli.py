@@ -129,6 +129,8 @@ def _scenario_from_args(args):
 
 
 def _print_summary(res) -> None:
+    from fidelity.setup import describe_primary_shape
+
     s = res.summary
     c, f, r = s["conservation"], s.get("final", {}), s["run"]
     lines = [
@@ -136,6 +138,7 @@ def _print_summary(res) -> None:
         f"model         : {s['model']}   scenario: {s['scenario']['name']}",
         f"simulated     : {f.get('t_end_s', 0.0) / YEAR_S:.6g} yr of {r['duration_s'] / YEAR_S:.6g} yr, "
         f"{r['n_samples']} samples",
+        f"primary shape : {describe_primary_shape(s)}",
         f"wall time     : {r['wall_time_s']:.1f} s   steps: {s['counters']['naccept']} accepted, "
         f"{s['counters']['nreject']} rejected",
     ]
@@ -154,8 +157,9 @@ def _print_summary(res) -> None:
                      f"libration amplitude = {rad_to_deg(f['libration_amplitude_rad']):.4f} deg "
                      f"(max over the last {f['libration_window_s'] / YEAR_S:.3g} yr)")
     if res.out_dir is not None:
-        lines.append(f"files         : {s['files']['timeseries']}")
-        lines.append(f"                {s['files']['summary']}")
+        files = [s["files"][k] for k in ("timeseries", "envelope", "summary") if s["files"].get(k)]
+        lines.append(f"files         : {files[0]}")
+        lines += [f"                {f}" for f in files[1:]]
 
     print("\n".join(lines))
 

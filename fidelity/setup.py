@@ -42,6 +42,7 @@ __all__ = [
     "default_primary_polyhedron",
     "sphere_equivalent",
     "primary_approximation",
+    "describe_primary_shape",
     "build_system",
     "secondary_epsilon",
     "primary_epsilon",
@@ -138,6 +139,44 @@ def sphere_equivalent(body):
     if body.kind == "sphere":
         return body
     return bodies.sphere(body.radius_eq, body.density)
+
+
+def describe_primary_shape(summary: dict) -> str:
+    """One line telling which primary shape a run used, from its summary.json dict.
+
+    ``mesh = "default"`` resolves at run time to the radar shape when
+    ``../shared/data/didymos/didymos_primary.obj`` is found from the working directory or the
+    project root, else to the generated Didymos-like polyhedron (:func:`default_primary_polyhedron`),
+    so the same command can use different shapes on different machines; the printed summaries of
+    ``fidelity run`` and ``fidelity compare`` show this line. Sizes in metres.
+    """
+    res = summary["resolved"]
+    prim = res["primary"]
+    src = str(res.get("primary_shape_source") or "")
+    given = ((summary.get("scenario") or {}).get("inputs") or {}).get("primary") or {}
+
+    def mesh_text(source: str) -> str:
+        if source.startswith("didymos_like_primary"):
+            txt = "generated Didymos-like polyhedron"
+            if given.get("mesh") == "default":
+                txt += ' (mesh = "default": the radar shape was not found from this working directory)'
+            return txt
+        if source.endswith("didymos_primary.obj"):
+            return f"radar shape (Naidu et al. 2020) {source}"
+        return f"mesh {source}"
+
+    if prim["kind"] == "polyhedron":
+        return f"polyhedron, {mesh_text(prim.get('mesh') or src)}"
+    if prim["kind"] == "sphere":
+        txt = f"sphere R = {prim['radius_eq_m']:.2f} m"
+        approx = res.get("primary_approximation")
+        if approx and approx.get("replaced_kind") == "polyhedron":
+            txt += f", replacing the polyhedron {mesh_text(str(approx.get('mesh') or src))} (same mass, R_eq)"
+        elif approx and approx.get("replaced_kind"):
+            txt += f", replacing the {approx['replaced_kind']} (same mass, R_eq)"
+        return txt
+    ax = prim.get("semiaxes_m") or []
+    return f"{prim['kind']} semiaxes {', '.join(f'{x:.2f}' for x in ax)} m"
 
 
 def primary_approximation(scenario: Scenario, model: str, density: float | None = None) -> dict | None:

@@ -255,6 +255,8 @@ def test_cli_compare(tmp_path, capsys):
     assert main(args) == 0
     printed = capsys.readouterr().out
     assert "verdict" in printed and f"rerun {out / 'compare.rrd'}" in printed
+    # which primary each model used (issue 9 item 7): the sphere of the simple model replaces hifi's polyhedron
+    assert "primary simple: sphere R = " in printed and "primary hifi  : polyhedron, " in printed
     assert (out / "compare.rrd").is_file() and not (out / "compare.mcap").exists()
     assert main(args) == 2  # the directory now holds a comparison: bad input, named
     assert "already holds a comparison" in capsys.readouterr().err

@@ -191,3 +191,30 @@ def test_envelope_of_in_memory_run_matches_reducer():
     ref = envelope_of(r.table["t_s"], r.table, 0.5 * DAY_S, t_end_s=3 * DAY_S)
     for c in ref:
         assert np.array_equal(ref[c], r.envelope[c]), c
+
+
+def test_printed_summary_names_the_primary_shape(tmp_path, capsys):
+    """`fidelity run` prints which primary shape it used (issue 9 item 7)."""
+    rc = main(["run", "didymos-stable", "--days", "0.05", "--set", 'primary.shape="sphere"',
+               "--set", "primary.radius_m=390"])
+    assert rc == 0
+    assert "primary shape : sphere R = 390.00 m" in capsys.readouterr().out
+    rc = main(["run", "didymos-stable", "--days", "0.05", "--model", "hifi", "--order", "2",
+               "--set", "run.output_cadence_s=3600"])
+    assert rc == 0
+    line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("primary shape")][0]
+    # mesh = "default": the radar shape if found, else the generated polyhedron; either is named
+    assert "polyhedron, " in line and ("radar shape" in line or "generated Didymos-like" in line)
+
+
+def test_describe_primary_shape_generated_default():
+    from fidelity.setup import describe_primary_shape
+
+    summ = {"scenario": {"inputs": {"primary": {"shape": "polyhedron", "mesh": "default"}}},
+            "resolved": {"primary": {"kind": "sphere", "radius_eq_m": 390.0, "mesh": None},
+                         "primary_shape_source": "didymos_like_primary(radius_eq=390.0, n_vertices=1000)",
+                         "primary_approximation": {"replaced_kind": "polyhedron",
+                                                   "mesh": "didymos_like_primary(radius_eq=390.0)"}}}
+    txt = describe_primary_shape(summ)
+    assert txt.startswith("sphere R = 390.00 m, replacing the polyhedron generated Didymos-like polyhedron")
+    assert 'mesh = "default"' in txt and "not found" in txt
