@@ -117,17 +117,17 @@ def envelope(t: np.ndarray, x: np.ndarray, window_s: float) -> tuple[np.ndarray,
     t : (n,) sample times [s], increasing; x : (n,) values (any unit).
     window_s : window length W [s] (> 0).
     """
+    from fidelity.envelope import envelope_of  # the shared windowed reducer (one implementation)
+
     t = np.asarray(t, float)
     x = np.abs(np.asarray(x, float))
     if t.size == 0:
         return np.empty(0), np.empty(0)
-    k = np.floor((t - t[0]) / window_s).astype(np.int64)  # window index of each sample (sorted)
-    starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
-    ids = k[starts]
-    amps = np.maximum.reduceat(x, starts)
-    last_t = t[np.r_[starts[1:] - 1, t.size - 1]]
+    env = envelope_of(t, {"x": x}, window_s, t0_s=float(t[0]), columns=("x",))
+    ids = np.rint((env["t_start_s"] - t[0]) / window_s)   # window index k of each row
+    amps = env["x_max"]
     mids = t[0] + (ids + 0.5) * window_s
-    if ids.size > 1 and last_t[-1] - (t[0] + ids[-1] * window_s) < 0.5 * window_s:
+    if ids.size > 1 and env["t_last_s"][-1] - env["t_start_s"][-1] < 0.5 * window_s:
         mids, amps = mids[:-1], amps[:-1]  # partial last window: too short to contain a full beat
     return np.asarray(mids, float), np.asarray(amps, float)
 

@@ -12,7 +12,7 @@
   instead of keeping the samples, so a 200-year run (10^7 samples at the 600 s cadence, ~3 GB of
   columns) needs only a few MB.
 * reducers: :class:`BinnedSeries` (min / max / mean of columns in time bins — the envelopes plotted
-  in the paper's 200-year figures) and :class:`WindowStats` (max / min / mean over given time
+  in the paper's 200-year figures; the shared reducer of fidelity.envelope) and :class:`WindowStats` (max / min / mean over given time
   windows — the year-1 / year-5 metrics of Meyer+23 §6, note §E.7, §E.9) and
   :class:`Conservation` (max relative drift of total energy and angular momentum).
 * :func:`series_point` — the sweep point function of the run-based studies (long-term,
@@ -171,48 +171,47 @@ def study_scenario(a_over_b: float, b_over_c: float, years: float, *, model: str
 
 
 class BinnedSeries:
-    """Min, max and mean of columns in ``n_bins`` equal time bins over [0, duration_s].
+    """Min, max and mean of columns in ``n_bins`` equal time bins over [0, duration_s]: the shared
+    envelope reducer (fidelity.envelope.EnvelopeReducer, windows of ``duration_s / n_bins`` from
+    t = 0, the last one closed at the end time) in the JSON layout of the studies' ``series``.
 
     A sample at time t goes to bin ``floor(t / width)`` (the last bin is closed at the end time).
     Bins without samples hold NaN.
     """
 
     def __init__(self, duration_s: float, n_bins: int, columns: Sequence[str] = SERIES_COLUMNS):
+        from fidelity.envelope import EnvelopeReducer
+
         if n_bins < 1:
             raise ValueError(f"n_bins must be >= 1, got {n_bins}")
         self.duration_s = float(duration_s)
         self.n_bins = int(n_bins)
         self.columns = tuple(columns)
+        self.width = self.duration_s / self.n_bins
         self.edges = np.linspace(0.0, self.duration_s, self.n_bins + 1)
-        self.min = {c: np.full(self.n_bins, np.inf) for c in self.columns}
-        self.max = {c: np.full(self.n_bins, -np.inf) for c in self.columns}
-        self.sum = {c: np.zeros(self.n_bins) for c in self.columns}
-        self.count = np.zeros(self.n_bins, dtype=np.int64)
+        self._red = EnvelopeReducer(self.width, 0.0, self.columns, t_end_s=self.duration_s)
+        self._rows = []
 
     def add(self, table: Mapping[str, np.ndarray]) -> None:
-        t = np.asarray(table["t_s"])
-        if t.size == 0:
-            return
-        idx = np.clip((t / self.duration_s * self.n_bins).astype(np.int64), 0, self.n_bins - 1)
-        starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])  # samples are time-ordered
-        bins = idx[starts]
-        counts = np.diff(np.r_[starts, t.size])
-        np.add.at(self.count, bins, counts)
-        for c in self.columns:
-            v = np.asarray(table[c], dtype=np.float64)
-            self.min[c][bins] = np.minimum(self.min[c][bins], np.minimum.reduceat(v, starts))
-            self.max[c][bins] = np.maximum(self.max[c][bins], np.maximum.reduceat(v, starts))
-            self.sum[c][bins] += np.add.reduceat(v, starts)
+        self._rows.append(self._red.update(table["t_s"], table))
 
     def to_dict(self) -> dict:
-        empty = self.count == 0
+        from fidelity.envelope import concat_envelopes
+
+        env = concat_envelopes(self._rows + [self._red.finish()], self.columns)
+        self._rows = [env]
+        k = np.clip(np.rint(env["t_start_s"] / self.width).astype(np.int64), 0, self.n_bins - 1)
+        count = np.zeros(self.n_bins, dtype=np.int64)
+        count[k] = env["n_samples"]
         out = {"t_mid_s": (0.5 * (self.edges[:-1] + self.edges[1:])).tolist(),
-               "edges_s": self.edges.tolist(), "count": self.count.tolist(), "columns": {}}
+               "edges_s": self.edges.tolist(), "count": count.tolist(), "columns": {}}
         for c in self.columns:
-            mn = np.where(empty, np.nan, self.min[c])
-            mx = np.where(empty, np.nan, self.max[c])
-            mean = np.where(empty, np.nan, self.sum[c] / np.maximum(self.count, 1))
-            out["columns"][c] = {"min": mn.tolist(), "max": mx.tolist(), "mean": mean.tolist()}
+            stats = {}
+            for st in ("min", "max", "mean"):
+                v = np.full(self.n_bins, np.nan)
+                v[k] = env[f"{c}_{st}"]
+                stats[st] = v.tolist()
+            out["columns"][c] = stats
         return out
 
 
