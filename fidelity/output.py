@@ -137,12 +137,13 @@ def _tmp_name(path: Path) -> Path:
     return Path(name)
 
 
-#: Parquet writer options. Parts are temporary and read back once: plain encoding, no compression
-#: (fastest to write and read; dictionary encoding of float columns costs ~10x the write time and
-#: gains nothing). timeseries.parquet: plain encoding + snappy (~15 % smaller, ~2x slower to write
-#: than uncompressed, still ~1 M rows/s; measured by bench/bench_long_run.py).
-PART_WRITE_OPTIONS = {"compression": "none", "use_dictionary": False}
-TIMESERIES_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False}
+#: Parquet writer options. Parts are temporary and read back at most once (a resumed run): plain
+#: encoding, no compression, no statistics (fastest to write and read). timeseries.parquet: plain
+#: encoding + snappy (~17 % smaller than plain) with min/max statistics of ``t_s`` only (readers
+#: can skip row groups by time). Dictionary encoding of float columns (pyarrow's default) costs
+#: ~10x the write time and gains nothing on these columns (bench/bench_long_run.py, README).
+PART_WRITE_OPTIONS = {"compression": "none", "use_dictionary": False, "write_statistics": False}
+TIMESERIES_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False, "write_statistics": ["t_s"]}
 
 
 def _arrow_table(table: Mapping[str, np.ndarray]) -> pa.Table:
@@ -377,6 +378,6 @@ def conservation_errors(table: Mapping[str, np.ndarray], reduced_mass: float | N
     """
     from fidelity.runstats import RunStats  # the one implementation (streaming; here in one update)
 
-    st = RunStats(None, reduced_mass)
+    st = RunStats(reduced_mass)
     st.update(table)
     return st.conservation()

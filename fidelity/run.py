@@ -44,6 +44,7 @@ from fidelity.config import ConfigError, Scenario, parse_scenario
 from fidelity.envelope import EnvelopeReducer, concat_envelopes, write_envelope_atomic
 from fidelity.output import (
     PART_WRITE_OPTIONS,
+    TimeseriesWriter,
     concat_tables,
     consolidate_parts,
     decode_integrator_state,
@@ -560,10 +561,12 @@ PART_FLUSH_S = 10.0
 
 
 class _PartBuffer:
-    """Whole chunks waiting to be written as one part ``parts/part-<first chunk>.parquet``."""
+    """Whole chunks waiting to be written as one part ``parts/part-<first chunk>.parquet``; each
+    written part table is then passed to ``sinks`` (the outputs of a run integrated from chunk 0)."""
 
-    def __init__(self, out: Path):
+    def __init__(self, out: Path, sinks=None):
         self.out = out
+        self.sinks = sinks
         self.tables: list[dict] = []
         self.first: int | None = None
         self.rows = 0
@@ -579,11 +582,21 @@ class _PartBuffer:
         return self.rows >= PART_ROWS or (self.tables and time.monotonic() - self.t_flush >= PART_FLUSH_S)
 
     def flush(self) -> None:
+        tb = None
         if self.tables:
             tb = self.tables[0] if len(self.tables) == 1 else concat_tables(self.tables)
             write_parquet_atomic(part_path(self.out, self.first), tb, **PART_WRITE_OPTIONS)
         self.tables, self.first, self.rows = [], None, 0
         self.t_flush = time.monotonic()
+        if tb is not None and self.sinks is not None and not self.sinks.broken:
+            try:
+                self.sinks(tb)
+            except BaseException:
+                # e.g. disk full while writing timeseries.parquet: the parts are complete, so
+                # _finalise falls back to consolidating them
+                self.sinks.broken = True
+                self.sinks.abort()
+                raise
 
 
 def _drop_stale_parts(out: Path, first_chunk: int) -> None:
@@ -603,7 +616,14 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
     n_chunks = _n_chunks(sc)
     fp = _fingerprint(sc, model, model_options)
     tables = []                                  # in-memory runs only
-    buf = _PartBuffer(out) if out is not None else None
+    # a run integrated from chunk 0 here feeds the outputs as it writes its parts (no read-back);
+    # a resumed run consolidates its parts in _finalise
+    sinks = None
+    if out is not None and first_chunk == 0:
+        _remove_temp_outputs(out)
+        sinks = _SampleSinks(setup, mdl, out / "timeseries.parquet" if sc.run.output in ("both", "timeseries")
+                             else None)
+    buf = _PartBuffer(out, sinks) if out is not None else None
     status, istatus, message = "completed", 0, "done"
     ck_message = "done"
     t_wall0 = time.monotonic()
@@ -645,7 +665,12 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
         status, message, reraise = "stopped", f"stopped by exception: {type(exc).__name__}: {exc}", exc
     wall = wall_before + time.monotonic() - t_wall0
     if out is not None:
-        buf.flush()                  # every sample produced so far, then the matching checkpoint
+        try:
+            buf.flush()              # every sample produced so far, then the matching checkpoint
+        except BaseException:
+            if sinks is not None:
+                sinks.abort()
+            raise
         if status == "completed":
             _checkpoint(out, fp, state, n_chunks, "completed", 0, "done", wall)
         elif status == "failed":
@@ -653,7 +678,7 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
         else:
             _checkpoint(out, fp, state, nxt, "running", 0, ck_message, wall)
     result = _finalise(setup, mdl, out, tables if out is None else None, state, i, status, istatus, message,
-                       wall, n_chunks)
+                       wall, n_chunks, sinks=None if sinks is None or sinks.broken else sinks)
     if reraise is not None:
         raise reraise
     return result
@@ -688,56 +713,78 @@ class ParquetColumns(Mapping):
         return len(self._names)
 
 
-def _last_time(parts) -> float | None:
-    """Time of the last sample in the part files (reads one column of the last non-empty part)."""
-    import pyarrow.parquet as pq
+class _SampleSinks:
+    """The consumers of a run's samples, fed whole tables in time order: the summary statistics
+    (fidelity.runstats.RunStats), the envelope (fidelity.envelope.EnvelopeReducer, windows of
+    ``run.envelope_window_s`` from t = 0, the last one closed at the planned end) and, with
+    ``timeseries_path``, the streaming writer of timeseries.parquet (fidelity.output.TimeseriesWriter,
+    atomic on :meth:`close`)."""
 
-    for p in reversed(parts):
-        t = pq.read_table(p, columns=["t_s"]).column("t_s").to_numpy()
-        if t.size:
-            return float(t[-1])
-    return None
+    def __init__(self, setup: Setup, mdl, timeseries_path: Path | None = None):
+        sc = setup.scenario
+        T = float(sample_times(sc.run.duration_s, sc.run.output_cadence_s)[-1])
+        tide_p = mdl.tide_p if getattr(setup.system.tides, "enabled", False) else None
+        self.stats = RunStats(reduced_mass=setup.system.reduced_mass, tide_p=tide_p)
+        self.window_s = sc.run.envelope_window_s
+        self._env = EnvelopeReducer(self.window_s, 0.0, t_end_s=T if T > 0 else None)
+        self._env_rows: list[dict] = []
+        self.writer = TimeseriesWriter(timeseries_path) if timeseries_path is not None else None
+        self.broken = False
+
+    def __call__(self, tb) -> None:
+        if self.writer is not None:
+            self.writer.write(tb)
+        self.stats.update(tb)
+        if tb["t_s"].size:
+            self._env_rows.append(self._env.update(tb["t_s"], tb))
+
+    def close(self) -> dict:
+        """Finish the timeseries file (rename) and return the envelope table."""
+        if self.writer is not None:
+            self.writer.close()
+        return concat_envelopes(self._env_rows + [self._env.finish()])
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.abort()
+            self.writer = None
+
+
+def _remove_temp_outputs(out: Path) -> None:
+    """Temporary files of a killed run's streaming writers (``.timeseries.parquet.*.tmp``)."""
+    for p in out.glob(".timeseries.parquet.*.tmp"):
+        p.unlink()
 
 
 def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: int, status: str, istatus: int,
-              message: str, wall: float, n_chunks: int) -> RunResult:
-    """One streaming pass over the samples (the part files, or the in-memory tables): write
-    ``timeseries.parquet`` and/or ``envelope.parquet`` (``run.output``), accumulate the summary
-    statistics (fidelity.runstats), write summary.json; return the RunResult.
+              message: str, wall: float, n_chunks: int, sinks: _SampleSinks | None = None) -> RunResult:
+    """Finish the sample outputs, compute the summary, write summary.json; return the RunResult.
 
-    With an output directory only one part is in memory at a time; with ``run.output =
-    "envelope"`` the parts of a completed run are deleted (they are needed only to resume)."""
+    ``sinks`` already fed with every sample (a run integrated from chunk 0 in this process feeds
+    them at every part write): close them. Otherwise (a resumed run, or re-finalising) one
+    streaming pass over the part files feeds fresh sinks — ``timeseries.parquet`` (one row group
+    per part) and/or ``envelope.parquet`` (``run.output``) and the statistics; in memory, the tables.
+    Only one part is in memory at a time; with ``run.output = "envelope"`` the parts of a completed
+    run are deleted (they are needed only to resume)."""
     sc = setup.scenario
     ts = sample_times(sc.run.duration_s, sc.run.output_cadence_s)
     mode = sc.run.output
     want_ts, want_env = mode in ("both", "timeseries"), mode in ("both", "envelope")
     dissipative = bool(setup.system.tides.enabled or setup.system.npa.enabled)
-    tide_p = mdl.tide_p if getattr(setup.system.tides, "enabled", False) else None
-    parts = list_parts(out) if out is not None else None
-    if out is not None:
-        t_end = _last_time(parts)
-    else:
-        t_end = next((float(tb["t_s"][-1]) for tb in reversed(tables or []) if tb["t_s"].size), None)
-    stats = RunStats(t_end, reduced_mass=setup.system.reduced_mass, tide_p=tide_p)
-    env_red = EnvelopeReducer(sc.run.envelope_window_s, 0.0, t_end_s=float(ts[-1]) if ts[-1] > 0 else None)
-    env_rows = []
-
-    def sink(tb) -> None:
-        stats.update(tb)
-        if tb["t_s"].size:
-            env_rows.append(env_red.update(tb["t_s"], tb))
-
-    if out is not None:
-        if want_ts:
-            consolidate_parts(out, sinks=(sink,))
-        else:
-            for tb in iter_parts(parts):
-                sink(tb)
-    else:
+    if out is None:
         table = concat_tables(tables or [])
-        sink(table)
-    env_rows.append(env_red.finish())
-    envelope = concat_envelopes(env_rows)
+        sinks = _SampleSinks(setup, mdl)
+        sinks(table)
+    elif sinks is None:             # consolidation: one pass over the parts
+        _remove_temp_outputs(out)
+        sinks = _SampleSinks(setup, mdl)
+        if want_ts:
+            consolidate_parts(out, sinks=(sinks,))
+        else:
+            for tb in iter_parts(list_parts(out)):
+                sinks(tb)
+    envelope = sinks.close()
+    stats = sinks.stats
     if out is not None and want_env:
         write_envelope_atomic(out / "envelope.parquet", envelope, window_s=sc.run.envelope_window_s)
     if out is not None:
@@ -776,7 +823,7 @@ def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: i
                             "checkpoint": str(out / "checkpoint.json"), "parts": str(out / "parts")}
         write_json_atomic(out / "summary.json", summary)
         if not want_ts and status == "completed":
-            for p in parts:
+            for p in list_parts(out):
                 p.unlink()
     return RunResult(table=table, summary=summary, status=status, message=message, integrator_status=istatus,
                      out_dir=out, setup=setup, envelope=envelope)

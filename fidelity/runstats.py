@@ -12,12 +12,13 @@ summary never needs the whole table in memory. The quantities and their definiti
   evaluated per sample in a compiled loop); the trapezoid between two chunks is added from the
   carried last sample. Summing per chunk changes only the rounding of the sum (relative ~1e-15);
 * final metrics: last a, e, separation and the libration amplitude max |libration| over the samples
-  with ``t >= t_end - 1 yr`` (``t_end`` = time of the last sample, known before the pass).
+  with ``t >= t_end - 1 yr`` (``t_end`` = time of the last sample): the accumulator keeps the time
+  and |libration| of the latest year of samples (blocks older than that are dropped), so its memory
+  depends on the cadence (0.8 MB at 600 s), not on the run length.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Mapping
 
 import numpy as np
@@ -62,13 +63,11 @@ class RunStats:
 
     Parameters
     ----------
-    t_end_s : time of the run's last sample [s] (start of the final-metrics window ``t_end - 1 yr``).
     reduced_mass : m = M_A M_B / (M_A + M_B) [kg] for the error over the orbital angular momentum.
     tide_p : the model's tide parameters (``model.tide_p``) when the tides are on, else None.
     """
 
-    def __init__(self, t_end_s: float | None, reduced_mass: float | None = None, tide_p=None):
-        self.t_end_s = t_end_s
+    def __init__(self, reduced_mass: float | None = None, tide_p=None):
         self.reduced_mass = reduced_mass
         self.tide_p = tide_p
         self.n = 0
@@ -80,8 +79,7 @@ class RunStats:
         self.last_dH = 0.0
         self.work = 0.0
         self.P_last = None
-        self.lib_max = -math.inf
-        self.lib_t0 = None
+        self.tail: list[tuple[np.ndarray, np.ndarray]] = []   # (t, |libration|) of the latest year
 
     def update(self, table: Mapping[str, np.ndarray]) -> None:
         t = np.asarray(table["t_s"])
@@ -109,12 +107,10 @@ class RunStats:
             if t.size > 1:
                 self.work += float(np.sum(0.5 * (P[1:] + P[:-1]) * np.diff(t)))
             self.P_last = (float(t[-1]), float(P[-1]))
-        if self.t_end_s is not None:
-            m = t >= self.t_end_s - YEAR_S
-            if np.any(m):
-                self.lib_max = max(self.lib_max, float(np.max(np.abs(table["libration_rad"][m]))))
-                if self.lib_t0 is None:
-                    self.lib_t0 = float(t[m][0])
+        self.tail.append((np.array(t, dtype=np.float64), np.abs(np.asarray(table["libration_rad"], dtype=np.float64))))
+        t_from = float(t[-1]) - YEAR_S
+        while len(self.tail) > 1 and self.tail[0][0][-1] < t_from:
+            self.tail.pop(0)
         self.n += int(t.size)
 
     # ------------------------------------------------------------------------------ results
@@ -152,6 +148,10 @@ class RunStats:
         """Last a, e, separation; libration amplitude over the last year and that window's length."""
         if self.n == 0:
             return {}
-        return {"t_end_s": self.last["t_s"], "a_m": self.last["a_m"], "e": self.last["e"],
-                "separation_m": self.last["separation_m"], "libration_amplitude_rad": self.lib_max,
-                "libration_window_s": float(self.last["t_s"] - self.lib_t0)}
+        t_end = self.last["t_s"]
+        t = np.concatenate([b[0] for b in self.tail])
+        lib = np.concatenate([b[1] for b in self.tail])
+        m = t >= t_end - YEAR_S
+        return {"t_end_s": t_end, "a_m": self.last["a_m"], "e": self.last["e"],
+                "separation_m": self.last["separation_m"], "libration_amplitude_rad": float(np.max(lib[m])),
+                "libration_window_s": float(t_end - t[m][0])}

@@ -218,3 +218,31 @@ def test_describe_primary_shape_generated_default():
     txt = describe_primary_shape(summ)
     assert txt.startswith("sphere R = 390.00 m, replacing the polyhedron generated Didymos-like polyhedron")
     assert 'mesh = "default"' in txt and "not found" in txt
+
+
+def test_failing_timeseries_writer_falls_back_to_the_parts(tmp_path, small_parts, monkeypatch):
+    """An I/O error of the streaming timeseries writer (e.g. disk full) stops the run with the error,
+    and every sample written to the parts so far still ends up in timeseries.parquet (consolidated)."""
+    calls = [0]
+    orig = fo.TimeseriesWriter.write
+
+    def flaky(self, tb):
+        calls[0] += 1
+        if calls[0] == 3:
+            raise OSError(28, "No space left on device (test)")
+        return orig(self, tb)
+
+    monkeypatch.setattr(fo.TimeseriesWriter, "write", flaky)
+    with pytest.raises(OSError, match="No space left"):
+        run_scenario(short(), out_dir=tmp_path / "r")
+    d = tmp_path / "r"
+    s = json.loads((d / "summary.json").read_text())
+    assert s["status"] == "stopped" and "No space left" in s["stop_reason"]
+    parts = fo.concat_tables(read_parquet(p) for p in list_parts(d))
+    ts = read_parquet(d / "timeseries.parquet")
+    assert ts["t_s"].size == parts["t_s"].size == s["run"]["n_samples"] > 0
+    assert np.array_equal(ts["energy_total_J"], parts["energy_total_J"])
+    assert not list(d.glob(".timeseries.parquet.*.tmp"))
+    monkeypatch.setattr(fo.TimeseriesWriter, "write", orig)
+    res = resume_run(d)                          # and the run can be finished
+    assert res.ok and res.summary["run"]["n_samples"] == 289
