@@ -31,6 +31,8 @@ import tempfile
 import time
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]   # the source tree measured (put first on PYTHONPATH)
+
 
 def _limit(gb: float):
     def f():
@@ -46,8 +48,10 @@ def run_once(years: float, cadence: float | None, output: str, limit_gb: float, 
            "--out", str(out), "--quiet", "--set", f'run.output="{output}"']
     if cadence is not None:
         cmd += ["--set", f"run.output_cadence_s={cadence}"]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, preexec_fn=_limit(limit_gb), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, preexec_fn=_limit(limit_gb), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env)
     _, status, ru = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
     stdout, stderr = proc.stdout.read().decode(), proc.stderr.read().decode()
