@@ -15,6 +15,7 @@ machine. The files of each run are deleted after it is measured.
 Usage::
 
     python bench/bench_long_run.py [--years 200] [--repeats 3] [--output both] [--limit-gb 8]
+    python bench/bench_long_run.py --sample-path 1000000   # the sample path alone, no integration
 """
 
 from __future__ import annotations
@@ -70,6 +71,40 @@ def run_once(years: float, cadence: float | None, output: str, limit_gb: float, 
     return rec
 
 
+def sample_path(n_samples: int, chunk: int = 2048) -> dict:
+    """Throughput of the driver's sample path alone (no integration): chunk tables of the 41
+    output columns (values from a real 1-day run, tiled) through the part buffer, the part files,
+    timeseries.parquet, the envelope and the summary statistics (fidelity.run._PartBuffer and
+    _SampleSinks, the objects the driver uses)."""
+    import numpy as np
+
+    from fidelity import run as fr
+    from fidelity.config import load_scenario
+
+    sc = load_scenario("didymos-stable").with_overrides({"run.days": 1.0})
+    res = fr.run_scenario(sc)
+    base = {c: np.asarray(v) for c, v in res.table.items()}
+    m = base["t_s"].size
+    with tempfile.TemporaryDirectory(prefix="bench-sample-path-") as d:
+        out = Path(d)
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        sinks = fr._SampleSinks(res.setup, fr.build_setup(sc, "simple")[1], out / "timeseries.parquet")
+        buf = fr._PartBuffer(out, sinks)
+        for i, k in enumerate(range(0, n_samples, chunk)):
+            idx = np.arange(k, min(k + chunk, n_samples))
+            tb = {c: v[idx % m] for c, v in base.items()}
+            tb["t_s"] = idx * 600.0
+            buf.add(i, tb)
+            if buf.due():
+                buf.flush()
+        buf.flush()
+        sinks.close()
+        dt = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+    return {"n_samples": n_samples, "wall_s": dt, "cpu_s": cpu, "samples_per_s": n_samples / dt}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--years", type=float, default=200.0)
@@ -78,7 +113,17 @@ def main() -> None:
     ap.add_argument("--limit-gb", type=float, default=8.0, help="RLIMIT_AS of each run [GB]")
     ap.add_argument("--workdir", help="directory for the runs' files (default: a temporary directory)")
     ap.add_argument("--json", help="also write the records to this JSON file")
+    ap.add_argument("--sample-path", type=int, metavar="N",
+                    help="only time the sample path (parts, timeseries, envelope, statistics) for N synthetic samples")
     a = ap.parse_args()
+    if a.sample_path:
+        sys.path.insert(0, str(ROOT))
+        r = sample_path(a.sample_path)
+        print(f"sample path alone: {r['n_samples']} samples in {r['wall_s']:.2f} s wall = {r['samples_per_s']:.3g} "
+              f"samples/s, {r['cpu_s']:.2f} s CPU = {r['n_samples'] / r['cpu_s']:.3g} samples/CPU-s "
+              f"(200 yr at 600 s, 10.5 M samples: {10.519e6 / r['samples_per_s']:.0f} s wall, "
+              f"{10.519e6 * r['cpu_s'] / r['n_samples']:.0f} s CPU)")
+        return
     work = Path(a.workdir) if a.workdir else Path(tempfile.mkdtemp(prefix="bench-long-run-"))
     work.mkdir(parents=True, exist_ok=True)
     recs = {600.0: [], 86400.0: []}

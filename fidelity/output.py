@@ -137,13 +137,17 @@ def _tmp_name(path: Path) -> Path:
     return Path(name)
 
 
-#: Parquet writer options. Parts are temporary and read back at most once (a resumed run): plain
-#: encoding, no compression, no statistics (fastest to write and read). timeseries.parquet: plain
-#: encoding + snappy (~17 % smaller than plain) with min/max statistics of ``t_s`` only (readers
-#: can skip row groups by time). Dictionary encoding of float columns (pyarrow's default) costs
-#: ~10x the write time and gains nothing on these columns (bench/bench_long_run.py, README).
-PART_WRITE_OPTIONS = {"compression": "none", "use_dictionary": False, "write_statistics": False}
-TIMESERIES_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False, "write_statistics": ["t_s"]}
+#: Parquet writer options: float columns BYTE_STREAM_SPLIT-encoded (a standard Parquet encoding that
+#: groups the bytes of each float by significance) then snappy-compressed: 217 B/row against 328
+#: uncompressed and 274 with snappy alone, for the same CPU time as writing uncompressed (measured on
+#: a 600-s-cadence run, process CPU time; README "Benchmarks"). Dictionary encoding of float columns
+#: (pyarrow's default) costs ~10x the write time and gains nothing on these columns. Parts carry no
+#: statistics (temporary, read back only by a resume); timeseries.parquet has min/max statistics of
+#: ``t_s`` only (readers can skip row groups by time).
+PART_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False, "use_byte_stream_split": True,
+                      "write_statistics": False}
+TIMESERIES_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False, "use_byte_stream_split": True,
+                            "write_statistics": ["t_s"]}
 
 
 def _arrow_table(table: Mapping[str, np.ndarray]) -> pa.Table:

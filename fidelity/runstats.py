@@ -19,6 +19,7 @@ summary never needs the whole table in memory. The quantities and their definiti
 
 from __future__ import annotations
 
+import math
 from typing import Mapping
 
 import numpy as np
@@ -31,31 +32,56 @@ __all__ = ["RunStats", "tidal_power_series"]
 
 
 @njit(cache=True)
-def _tidal_power_loop(Rn, Vn, wa, wb, p):
-    """P_k = tidal_power(R_k, V_k, wA_k, wB_k, p) [W] for every row k (all vectors N components)."""
-    n = Rn.shape[0]
+def _to_n_row(q0, qx, qy, qz, vx, vy, vz):
+    """Body-frame vector -> N components, v' = v + 2 q0 (q x v) + 2 q x (q x v) (unit quaternion q)."""
+    cx, cy, cz = qy * vz - qz * vy, qz * vx - qx * vz, qx * vy - qy * vx
+    ex, ey, ez = qy * cz - qz * cy, qz * cx - qx * cz, qx * cy - qy * cx
+    f = 2.0 * q0
+    return vx + f * cx + 2.0 * ex, vy + f * cy + 2.0 * ey, vz + f * cz + 2.0 * ez
+
+
+@njit(cache=True)
+def _tidal_power_loop(rx, ry, rz, vx, vy, vz, qa, wa, qb, wb, p):
+    """P_k [W] = tidal_power(R_k, V_k, wA_k, wB_k, p) for every sample k: R, V N components (columns),
+    qa/qb (4, n) quaternions (w, x, y, z), wa/wb (3, n) body-frame rates, rotated to N here."""
+    n = rx.size
     out = np.empty(n)
+    R, V, WA, WB = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     for k in range(n):
-        out[k] = tidal_power(Rn[k], Vn[k], wa[k], wb[k], p)
+        R[0], R[1], R[2] = rx[k], ry[k], rz[k]
+        V[0], V[1], V[2] = vx[k], vy[k], vz[k]
+        WA[0], WA[1], WA[2] = _to_n_row(qa[0, k], qa[1, k], qa[2, k], qa[3, k], wa[0, k], wa[1, k], wa[2, k])
+        WB[0], WB[1], WB[2] = _to_n_row(qb[0, k], qb[1, k], qb[2, k], qb[3, k], wb[0, k], wb[1, k], wb[2, k])
+        out[k] = tidal_power(R, V, WA, WB, p)
     return out
 
 
-def _to_n(table: Mapping[str, np.ndarray], b: str, w: str) -> np.ndarray:
-    """Body-frame rates -> N components, v' = v + 2 q0 (q x v) + 2 q x (q x v) (unit quaternion q)."""
-    q0 = table[f"q{b}_w"][:, None]
-    q = np.column_stack([table[f"q{b}_{c}"] for c in "xyz"])
-    v = np.column_stack([table[f"{w}_{c}"] for c in "xyz"])
-    qv = np.cross(q, v)
-    return v + 2.0 * q0 * qv + 2.0 * np.cross(q, qv)
+@njit(cache=True)
+def _drift_kernel(E, Hx, Hy, Hz, E0, H0x, H0y, H0z):
+    """(max |E - E0|, max |H - H0|, |H - H0| of the last sample) over the samples (J, kg m^2/s)."""
+    mE, mH, d = 0.0, 0.0, 0.0
+    for k in range(E.size):
+        e = abs(E[k] - E0)
+        if e > mE:
+            mE = e
+        dx, dy, dz = Hx[k] - H0x, Hy[k] - H0y, Hz[k] - H0z
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if d > mH:
+            mH = d
+    return mE, mH, d
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def tidal_power_series(table: Mapping[str, np.ndarray], tide_p) -> np.ndarray:
     """Tidal power P [W] at every sample of ``table`` (output columns), ``tide_p`` = model.tide_p."""
-    Rn = np.ascontiguousarray(np.column_stack([table["rx_m"], table["ry_m"], table["rz_m"]]))
-    Vn = np.ascontiguousarray(np.column_stack([table["vx_m_s"], table["vy_m_s"], table["vz_m_s"]]))
-    wa = np.ascontiguousarray(_to_n(table, "A", "wA"))
-    wb = np.ascontiguousarray(_to_n(table, "B", "wB"))
-    return _tidal_power_loop(Rn, Vn, wa, wb, tide_p)
+    c = lambda *names: np.stack([_f64(table[x]) for x in names])  # noqa: E731
+    return _tidal_power_loop(_f64(table["rx_m"]), _f64(table["ry_m"]), _f64(table["rz_m"]),
+                             _f64(table["vx_m_s"]), _f64(table["vy_m_s"]), _f64(table["vz_m_s"]),
+                             c("qA_w", "qA_x", "qA_y", "qA_z"), c("wA_x", "wA_y", "wA_z"),
+                             c("qB_w", "qB_x", "qB_y", "qB_z"), c("wB_x", "wB_y", "wB_z"), tide_p)
 
 
 class RunStats:
@@ -85,19 +111,18 @@ class RunStats:
         t = np.asarray(table["t_s"])
         if t.size == 0:
             return
-        E = np.asarray(table["energy_total_J"])
-        H = np.column_stack([table["Hx"], table["Hy"], table["Hz"]])
+        E = _f64(table["energy_total_J"])
         if self.n == 0:
             self.t0 = float(t[0])
-            self.E0, self.H0 = E[0], H[0].copy()
+            self.E0 = E[0]
+            self.H0 = np.array([table["Hx"][0], table["Hy"][0], table["Hz"][0]], dtype=np.float64)
             self.Efree0 = table["energy_free_J"][0]
             self.R0 = np.array([table["rx_m"][0], table["ry_m"][0], table["rz_m"][0]])
             self.V0 = np.array([table["vx_m_s"][0], table["vy_m_s"][0], table["vz_m_s"][0]])
-        dE = np.abs(E - self.E0)
-        dH = np.linalg.norm(H - self.H0, axis=1)
-        self.max_dE = max(self.max_dE, float(np.max(dE)))
-        self.max_dH = max(self.max_dH, float(np.max(dH)))
-        self.last_dH = dH[-1]
+        mE, mH, self.last_dH = _drift_kernel(E, _f64(table["Hx"]), _f64(table["Hy"]), _f64(table["Hz"]),
+                                             float(self.E0), float(self.H0[0]), float(self.H0[1]), float(self.H0[2]))
+        self.max_dE = max(self.max_dE, mE)
+        self.max_dH = max(self.max_dH, mH)
         self.last = {"t_s": float(t[-1]), "E": E[-1], "a_m": float(table["a_m"][-1]), "e": float(table["e"][-1]),
                      "separation_m": float(table["separation_m"][-1])}
         if self.tide_p is not None:
