@@ -93,7 +93,7 @@ class RunStopped(Exception):
 
 @dataclass
 class ChunkInfo:
-    """What a ``callback`` receives after every chunk (after its part and checkpoint are written).
+    """What a ``callback`` receives after every chunk (the chunk's samples are buffered for its part).
 
     index : chunk number (0-based); n_chunks : total; t_s : time reached [s]; n_samples : samples
     in this chunk; status : integrator status of the chunk (0 ok); table : this chunk's columns.
@@ -369,12 +369,14 @@ def run_scenario(scenario: Scenario, model: str = "simple", out_dir: str | os.Pa
     model : str
         Registered model name (``"simple"``, ``"hifi"``).
     out_dir : path, optional
-        Write parts, checkpoint, timeseries.parquet and summary.json there (must not hold a run).
-        Without it everything stays in memory.
+        Write parts, checkpoint, timeseries.parquet and/or envelope.parquet (``run.output``) and
+        summary.json there (must not hold a run); memory then stays bounded by one part
+        (:data:`PART_ROWS` samples) whatever the run length. Without it everything stays in memory.
     progress : callable(t_done_s, t_total_s), optional
         E.g. a :class:`ProgressBar`.
     callback : callable(ChunkInfo), optional
-        Called after every chunk (after its files are written). Raising :class:`RunStopped`
+        Called after every chunk (its samples are buffered for the next part file, which is written
+        at the latest when the run ends, fails or stops). Raising :class:`RunStopped`
         stops the run cleanly; any other exception stops it too (files are finalised) and is
         re-raised.
     model_options : dict, optional
