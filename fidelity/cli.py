@@ -135,6 +135,8 @@ def _scenario_from_args(args):
 
 
 def _print_summary(res) -> None:
+    from fidelity.setup import describe_primary_shape
+
     s = res.summary
     c, f, r = s["conservation"], s.get("final", {}), s["run"]
     lines = [
@@ -142,6 +144,7 @@ def _print_summary(res) -> None:
         f"model         : {s['model']}   scenario: {s['scenario']['name']}",
         f"simulated     : {f.get('t_end_s', 0.0) / YEAR_S:.6g} yr of {r['duration_s'] / YEAR_S:.6g} yr, "
         f"{r['n_samples']} samples",
+        f"primary shape : {describe_primary_shape(s)}",
         f"wall time     : {r['wall_time_s']:.1f} s   steps: {s['counters']['naccept']} accepted, "
         f"{s['counters']['nreject']} rejected",
     ]
@@ -162,8 +165,9 @@ def _print_summary(res) -> None:
     if s["run"].get("epoch_utc"):
         lines.append(f"calendar      : {s['run']['epoch_utc']} (t = 0) to {s['run']['end_utc']} (UTC)")
     if res.out_dir is not None:
-        lines.append(f"files         : {s['files']['timeseries']}")
-        lines.append(f"                {s['files']['summary']}")
+        files = [s["files"][k] for k in ("timeseries", "envelope", "summary") if s["files"].get(k)]
+        lines.append(f"files         : {files[0]}")
+        lines += [f"                {f}" for f in files[1:]]
 
     print("\n".join(lines))
 
@@ -294,12 +298,13 @@ def _interrupt_message(args, exc) -> str:
         return f"{what} before the run started; nothing to resume in {d}"
     try:
         n = integrity.parts_expected(d)
+        k = len(integrity.manifest(d, n))    # manifest entries only: no part file is read here
     except ConfigError:
-        n = None
+        n = k = None
     if not n:
         return (f"{what} before the first chunk was written: no samples and no checkpoint yet; "
                 f"'fidelity run --resume {d}' starts the run again from t = 0")
-    return (f"{what}; {n} part(s) with their samples and the checkpoint are kept in {d}; "
+    return (f"{what}; {k} part(s) with the samples of {n} chunk(s) and the checkpoint are kept in {d}; "
             f"continue with 'fidelity run --resume {d}'")
 
 
@@ -319,8 +324,8 @@ def _os_error_message(args, exc: OSError) -> tuple[int, str]:
         return 2, f"{base}; the run did not start"
     try:
         n = integrity.parts_expected(d)
-        integrity.verify_parts(d, n)
-        state = (f"the {n} part(s) written so far and the checkpoint are valid (verified)" if n else
+        k = len(integrity.verify_parts(d, n))
+        state = (f"the {k} part(s) written so far ({n} chunk(s)) and the checkpoint are valid (verified)" if n else
                  "no part was written yet")
     except ConfigError as err:
         state = f"verification after the error: {err}"

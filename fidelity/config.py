@@ -238,12 +238,18 @@ class RunConfig:
     ``separation_m`` is then only the solver's starting scale.
     ``epoch``: calendar time of t = 0 (ISO 8601 UTC, e.g. ``"2022-09-26T23:14:00Z"``, DART's impact);
     outputs then carry UTC dates (fidelity.epoch). Absent: no calendar time base.
+    ``output`` (:data:`OUTPUT_MODES`, default ``"both"``) chooses the sample files of a run with an
+    output directory: ``timeseries.parquet`` (every sample), ``envelope.parquet`` (min/max/mean per
+    window of ``envelope_window_s`` seconds, fidelity.envelope; default 5 d, several beat periods
+    of the forced and free libration) or both.
     """
 
     years: float | None = None
     days: float | None = None
     output_cadence_s: float = 600.0
     chunk_samples: int = 2048
+    output: str = "both"
+    envelope_window_s: float = 432000.0
     separation_m: float = 1200.0
     primary_period_h: float = 2.26
     orbit_period_h: float = 11.92
@@ -307,6 +313,8 @@ TOP_LEVEL_KEYS = ("name", "description")
 ALL_TOP = tuple(SECTIONS) + ("options",) + TOP_LEVEL_KEYS
 
 FIT_METHODS = ("closed-form", "stroboscopic")
+#: ``run.output``: which sample files a run writes (timeseries.parquet, envelope.parquet or both).
+OUTPUT_MODES = ("both", "timeseries", "envelope")
 
 
 @dataclass(frozen=True)
@@ -685,6 +693,8 @@ def _validate(s: Scenario) -> Scenario:
             parse_epoch(r.epoch)
         except ValueError as exc:
             raise ConfigError("run.epoch", str(exc)) from None
+    _choice("run.output", r.output, OUTPUT_MODES)
+    _positive("run.envelope_window_s", r.envelope_window_s)
 
     ini = s.initial_state
     ext_a, ext_b = body_extent_m(primary), body_extent_m(secondary)

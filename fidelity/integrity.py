@@ -8,16 +8,18 @@ can silently break that, and this module guards each of them (issue 10):
   and the SHA-256 of its content (:func:`resolve_inputs`). :func:`check_inputs` verifies them on
   resume and :func:`pinned_inputs` makes the build use exactly the recorded sources, so that
   ``mesh = "default"`` cannot resolve to another file from another working directory.
-* **Parts.** After each chunk the driver writes ``parts/part-NNNNNN.parquet`` and then its sidecar
-  ``parts/part-NNNNNN.json`` (:func:`record_part`: rows, first and last time as ``float.hex``, byte
-  size, SHA-256 of the file and the exact integrator state after the chunk). The checkpoint's
-  ``next_chunk`` says how many parts the run holds; :func:`verify_parts` checks every one of them
-  (present, sidecar present, size and checksum, rows and times on the run's sample grid) before
-  integrating on resume and before consolidating, and raises :class:`PartError` naming the bad part
-  and how to recover.
+* **Parts.** The driver gathers whole chunks into a part file ``parts/part-NNNNNN.parquet``
+  (NNNNNN = its first chunk; fidelity.run.PART_ROWS) and after writing it, before the checkpoint,
+  its manifest entry ``parts/part-NNNNNN.json`` (:func:`record_part`: first and last chunk, rows,
+  first and last time as ``float.hex``, byte size, SHA-256 of the file and the exact integrator
+  state after its last chunk). The checkpoint's ``next_chunk`` says which chunks the run holds;
+  :func:`verify_parts` checks that the parts tile ``[0, next_chunk)`` without gaps or overlaps and
+  every one of them (present, size and checksum, rows and times on the run's sample grid) before
+  integrating on resume and before finishing a run, and raises :class:`PartError` naming the bad
+  part and how to recover.
 * **Checkpoint.** :func:`load_checkpoint` parses and validates ``checkpoint.json`` completely (JSON,
   keys, version, fingerprint, every float decodable and finite, state shape, chunk index in range,
-  equal to the state stored with the last part) before anything is written; a bad one is a
+  equal to the state stored with the part that ends at its chunk) before anything is written; a bad one is a
   :class:`CheckpointError` (exit code 2) and nothing on disk changes.
 
 :func:`repair_run` (``fidelity run --resume DIR --repair``) rewinds a run to its last verified part:
@@ -56,13 +58,14 @@ __all__ = [
     "record_part",
     "verify_parts",
     "parts_expected",
+    "manifest",
     "load_checkpoint",
     "repair_run",
 ]
 
 #: Resolved-source marker of the generated Didymos-like primary (``polyhedra.shapes.didymos_like_primary``).
 GENERATED_DEFAULT = "generated:didymos_like_primary"
-SIDECAR_VERSION = 1
+SIDECAR_VERSION = 2  # 2: a part holds several chunks (first_chunk, last_chunk)
 _BUF = 1 << 20
 
 
@@ -199,8 +202,16 @@ def pinned_inputs(recorded: Mapping | None) -> Iterator[None]:
 
 
 def sidecar_path(out_dir: str | os.PathLike, index: int) -> Path:
-    """``DIR/parts/part-NNNNNN.json``: the manifest entry of part ``index``."""
+    """``DIR/parts/part-NNNNNN.json``: the manifest entry of the part whose first chunk is ``index``."""
     return Path(out_dir) / "parts" / f"part-{index:06d}.json"
+
+
+def _first_chunk_of(p: Path) -> int | None:
+    """First chunk of a part or manifest file named ``part-NNNNNN.*`` (None for other names)."""
+    try:
+        return int(p.stem.split("-")[1])
+    except (IndexError, ValueError):
+        return None
 
 
 #: Files this process wrote or verified: resolved path -> (st_size, st_mtime_ns, st_ino, sha256). A part
@@ -225,36 +236,46 @@ def _sha_cached(p: Path, use_cache: bool = True) -> str:
     return h
 
 
-def record_part(out_dir: str | os.PathLike, index: int, table: Mapping[str, np.ndarray], state) -> None:
-    """Write the manifest entry of the part file just written for chunk ``index``.
+def record_part(out_dir: str | os.PathLike, first_chunk: int, last_chunk: int, table: Mapping[str, np.ndarray],
+                state) -> None:
+    """Write the manifest entry of the part file just written for chunks ``first_chunk..last_chunk``.
 
-    Call right after the part file is in place and before the checkpoint: rows, first/last time
-    (``float.hex``), byte size and SHA-256 of the part file, and the exact integrator state after
-    the chunk (used by :func:`repair_run` and to cross-check the checkpoint).
+    A part holds whole consecutive chunks (fidelity.run buffers them) and is named by its first
+    chunk. Call right after the part file is in place and before the checkpoint: first and last
+    chunk (inclusive), rows, first/last time (``float.hex``), byte size and SHA-256 of the part
+    file, and the exact integrator state after its last chunk (used by :func:`repair_run` and to
+    cross-check the checkpoint).
     """
     from fidelity.output import encode_integrator_state, part_path, write_json_atomic
 
-    p = part_path(out_dir, index)
+    if not 0 <= first_chunk <= last_chunk:
+        raise ValueError(f"bad chunk range {first_chunk}..{last_chunk}")
+    p = part_path(out_dir, first_chunk)
     t = np.asarray(table["t_s"])
-    write_json_atomic(sidecar_path(out_dir, index), {
-        "sidecar_version": SIDECAR_VERSION, "index": int(index), "file": p.name, "rows": int(t.size),
+    write_json_atomic(sidecar_path(out_dir, first_chunk), {
+        "sidecar_version": SIDECAR_VERSION, "index": int(first_chunk), "first_chunk": int(first_chunk),
+        "last_chunk": int(last_chunk), "file": p.name, "rows": int(t.size),
         "t_first_s": float(t[0]).hex() if t.size else None, "t_last_s": float(t[-1]).hex() if t.size else None,
         "bytes": p.stat().st_size, "sha256": _sha_cached(p, use_cache=False), "state": encode_integrator_state(state)})
 
 
 def _read_sidecar(out: Path, i: int) -> dict:
+    """Manifest entry of the part starting at chunk ``i`` (validated keys and chunk range)."""
     sp = sidecar_path(out, i)
     try:
         with open(sp) as fh:
             d = json.load(fh)
-        if not isinstance(d, dict) or d.get("index") != i:
+        if not isinstance(d, dict) or d.get("first_chunk") != i or d.get("index") != i:
             raise ValueError("not a manifest entry of this part")
-        for k in ("rows", "bytes", "sha256", "state"):
+        for k in ("last_chunk", "rows", "bytes", "sha256", "state"):
             if k not in d:
                 raise ValueError(f"lacks '{k}'")
+        last = d["last_chunk"]
+        if not isinstance(last, int) or isinstance(last, bool) or last < i:
+            raise ValueError(f"last_chunk = {last!r} is not a chunk index >= {i}")
         return d
     except FileNotFoundError:
-        raise PartError(f"manifest entry {sp.name} of part {i} is missing; the part cannot be verified. "
+        raise PartError(f"manifest entry {sp.name} of part-{i:06d} is missing; the part cannot be verified. "
                         + _recovery(out, i), i) from None
     except (OSError, ValueError) as exc:
         raise PartError(f"manifest entry {sp.name} is unreadable ({exc}). " + _recovery(out, i), i) from None
@@ -265,12 +286,14 @@ def _recovery(out: Path, i: int) -> str:
         return (f"Recover: restore it from a backup, or run 'fidelity run --resume {out} --repair' to discard "
                 "every part and start the integration again from t = 0 (bit-identical)")
     return (f"Recover: restore it from a backup, or run 'fidelity run --resume {out} --repair' to move "
-            f"part-{i:06d} and the later parts to {out / 'discarded'}/ and re-integrate from the end of "
-            f"part-{i - 1:06d} (bit-identical)")
+            f"part-{i:06d} and the later parts to {out / 'discarded'}/ and re-integrate from chunk {i}, the "
+            "end of the previous part (bit-identical)")
 
 
 def parts_expected(out_dir: str | os.PathLike) -> int:
-    """Number of parts the run holds according to its checkpoint (0 without one)."""
+    """End of the chunk range the run's parts must tile, ``[0, next_chunk)``, according to its
+    checkpoint (0 without one). A part holds one or more whole chunks, so this is a chunk count,
+    not the number of part files (:func:`manifest` gives those)."""
     ck = Path(out_dir) / "checkpoint.json"
     if not ck.is_file():
         return 0
@@ -281,25 +304,85 @@ def parts_expected(out_dir: str | os.PathLike) -> int:
         raise CheckpointError(f"{ck} is unreadable ({type(exc).__name__}: {exc})") from None
 
 
-def verify_parts(out_dir: str | os.PathLike, n_parts: int, times: np.ndarray | None = None,
-                 chunk_samples: int | None = None, trust_own_writes: bool = False) -> list[dict]:
-    """Check parts 0..n_parts-1 of a run; return their manifest entries.
+def _part_starts(out: Path) -> set[int]:
+    """First chunks of every part file and manifest entry present in ``DIR/parts``."""
+    d = out / "parts"
+    if not d.is_dir():
+        return set()
+    starts = {_first_chunk_of(p) for p in d.glob("part-*.parquet")} | {_first_chunk_of(p) for p in d.glob("part-*.json")}
+    starts.discard(None)
+    return starts
 
-    Each part must exist, have its manifest entry, the recorded byte size and SHA-256, and (with
-    ``times`` = the run's sample grid and ``chunk_samples``) hold exactly its chunk's samples: rows
-    = the chunk's share of the grid (fewer only for the last part of a failed run), first and last
-    time on the grid. Raises :class:`PartError` for the first bad part, naming it and the recovery.
+
+def manifest(out_dir: str | os.PathLike, next_chunk: int) -> list[dict]:
+    """Manifest entries of the parts that tile the chunk range ``[0, next_chunk)``, in chunk order.
+
+    Reads the manifest entries only (no part file): the first part must start at chunk 0, each
+    next one at the chunk after the previous one's last, and the last one must end at
+    ``next_chunk - 1``. A gap (no part starts where the previous one ended), an overlap (a part or
+    manifest entry starting inside another part's range) or a part reaching past ``next_chunk`` is a
+    :class:`PartError` naming the part. Files starting at or after ``next_chunk`` are ignored (parts
+    of a killed run written after its last checkpoint; the resumed run replaces them).
+    """
+    out = Path(out_dir)
+    starts = {k for k in _part_starts(out) if k < next_chunk}
+    entries: list[dict] = []
+    c = 0
+    while c < next_chunk:
+        if c not in starts:
+            nxt = min([k for k in starts if k > c] + [next_chunk])
+            raise PartError(f"part-{c:06d}.parquet is missing: no part holds chunks {c}..{nxt - 1} (neither the "
+                            "part file nor its manifest entry exists); the run would have a gap. "
+                            + _recovery(out, c), c)
+        d = _read_sidecar(out, c)
+        last = d["last_chunk"]
+        if last >= next_chunk:
+            raise PartError(f"part-{c:06d}.parquet claims chunks {c}..{last}, past the checkpoint's next chunk "
+                            f"{next_chunk}. " + _recovery(out, c), c)
+        inside = sorted(k for k in starts if c < k <= last)
+        if inside:
+            raise PartError(f"part-{inside[0]:06d} overlaps part-{c:06d}.parquet (chunks {c}..{last}): two parts "
+                            f"hold chunk {inside[0]}. " + _recovery(out, c), c)
+        entries.append(d)
+        c = last + 1
+    return entries
+
+
+def _grid_ok(d: dict, times: np.ndarray, chunk_samples: int, last_part: bool) -> tuple[bool, np.ndarray]:
+    """Rows and times of manifest entry ``d`` on the run's sample grid: exactly the samples of its
+    chunks (the final part of a run that failed inside its last chunk may stop early, but holds at
+    least one sample of that chunk)."""
+    first, last = d["first_chunk"], d["last_chunk"]
+    grid = times[first * chunk_samples:(last + 1) * chunk_samples]
+    rows = d["rows"]
+    least = min(grid.size, (last - first) * chunk_samples + 1)
+    ok = isinstance(rows, int) and 0 < rows <= grid.size and (rows == grid.size or (last_part and rows >= least))
+    if ok:
+        ok = (d.get("t_first_s") is not None and float.fromhex(d["t_first_s"]) == grid[0]
+              and float.fromhex(d["t_last_s"]) == grid[rows - 1])
+    return ok, grid
+
+
+def verify_parts(out_dir: str | os.PathLike, next_chunk: int, times: np.ndarray | None = None,
+                 chunk_samples: int | None = None, trust_own_writes: bool = False) -> list[dict]:
+    """Check the parts that hold chunks ``0..next_chunk-1`` of a run; return their manifest entries.
+
+    The manifest entries must tile the chunk range without gaps or overlaps (:func:`manifest`);
+    each part must exist, have the recorded byte size and SHA-256, and (with ``times`` = the run's
+    sample grid and ``chunk_samples``) hold exactly the samples of its chunks: rows = their share of
+    the grid (fewer only in the final part of a failed run), first and last time on the grid.
+    Raises :class:`PartError` for the first bad part, naming it and the recovery.
     ``trust_own_writes``: a part this process wrote or hashed, whose size, mtime and inode are
-    unchanged since, is not hashed again (used before consolidating a run that just wrote its parts).
+    unchanged since, is not hashed again (used before finishing a run that just wrote its parts).
     """
     from fidelity.output import part_path
 
     out = Path(out_dir)
-    entries = []
-    for i in range(n_parts):
+    entries = manifest(out, next_chunk)
+    for j, d in enumerate(entries):
+        i = d["first_chunk"]
         p = part_path(out, i)
-        d = _read_sidecar(out, i)
-        rec = f"recorded: {d['rows']} rows"
+        rec = f"recorded: chunks {i}..{d['last_chunk']}, {d['rows']} rows"
         if d.get("t_first_s") is not None:
             rec += f", t = {float.fromhex(d['t_first_s']):.9g} .. {float.fromhex(d['t_last_s']):.9g} s"
         if not p.is_file():
@@ -313,16 +396,11 @@ def verify_parts(out_dir: str | os.PathLike, n_parts: int, times: np.ndarray | N
             raise PartError(f"{p.name} is altered: SHA-256 {h[:12]}... != recorded {d['sha256'][:12]}... "
                             f"({rec}). " + _recovery(out, i), i)
         if times is not None and chunk_samples is not None:
-            grid = times[i * chunk_samples:(i + 1) * chunk_samples]
-            last = i == n_parts - 1
-            ok = 0 < d["rows"] <= grid.size and (d["rows"] == grid.size or last)
-            if ok:
-                ok = (float.fromhex(d["t_first_s"]) == grid[0]
-                      and float.fromhex(d["t_last_s"]) == grid[d["rows"] - 1])
+            ok, grid = _grid_ok(d, times, chunk_samples, last_part=j == len(entries) - 1)
             if not ok:
-                raise PartError(f"{p.name} does not hold chunk {i} of this run's sample grid ({rec}; "
-                                f"expected {grid.size} rows from t = {grid[0]:.9g} s). " + _recovery(out, i), i)
-        entries.append(d)
+                raise PartError(f"{p.name} does not hold chunks {i}..{d['last_chunk']} of this run's sample grid "
+                                f"({rec}; expected {grid.size} rows from t = {grid[0] if grid.size else math.nan:.9g} s). "
+                                + _recovery(out, i), i)
     return entries
 
 
@@ -425,15 +503,17 @@ def load_checkpoint(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int,
         if wall is None or not math.isfinite(wall):
             raise ValueError(f"wall_time_s = {ck['wall_time_s']!r} is not a hex float")
         state = _decode_state(ck["state"], "checkpoint")
+        if ck.get("parts_removed", False) not in (True, False) or (ck.get("parts_removed") and ck["status"] != "completed"):
+            raise ValueError("parts_removed is set, but the run is not completed")
         if ck["status"] == "completed" and nxt != n_chunks:
             raise ValueError(f"status 'completed' but next_chunk = {nxt} of {n_chunks}")
     except (ValueError, TypeError, OverflowError) as exc:
         raise CheckpointError(f"{p} is corrupt: {exc}. {fix}") from None
-    if ck["status"] in ("running", "completed") and nxt > 0:
-        side = _read_sidecar(Path(out_dir), nxt - 1)
-        if side["state"] != ck["state"]:
+    if ck["status"] in ("running", "completed") and nxt > 0 and not ck.get("parts_removed"):
+        last = manifest(Path(out_dir), nxt)[-1]   # the part that ends with chunk nxt - 1
+        if last["state"] != ck["state"]:
             raise CheckpointError(f"{p} is corrupt: its integrator state differs from the state stored with "
-                                  f"part-{nxt - 1:06d}. {fix}")
+                                  f"part-{last['first_chunk']:06d} (chunks {last['first_chunk']}..{nxt - 1}). {fix}")
     return ck, state
 
 
@@ -446,11 +526,15 @@ def repair_run(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, vers
                times: np.ndarray, chunk_samples: int) -> str:
     """Rewind a run to its last verified part; return a one-line description of what was done.
 
-    Finds the first part (in chunk order) that fails :func:`verify_parts` or whose manifest entry is
-    missing; moves it and every later part and manifest entry, ``timeseries.parquet`` and
-    ``summary.json`` into ``DIR/discarded/`` (nothing is deleted), and writes a checkpoint with the
-    state stored with the last good part (status ``running``; wall time kept). ``--resume`` then
-    re-integrates from there and reproduces the uninterrupted run bit-identically.
+    Walks the parts in chunk order from chunk 0 (each part starts at the chunk after the previous
+    one's last) and stops at the first one that is missing, fails the checks of :func:`verify_parts`
+    or has no readable manifest entry; moves it and every other part file and manifest entry not in
+    the verified chain (later, overlapping or stray ones), ``timeseries.parquet``,
+    ``envelope.parquet`` and ``summary.json`` into ``DIR/discarded/<UTC time>/`` (nothing is
+    deleted), and writes a checkpoint with the state stored with the last good part (status
+    ``running``; wall time kept). The run's envelope and statistics are not part of the checkpoint:
+    a resumed run recomputes them from the verified parts, so nothing else needs rewinding.
+    ``--resume`` then re-integrates from there and reproduces the uninterrupted run bit-identically.
     """
     from fidelity.output import decode_integrator_state, encode_integrator_state, list_parts, write_json_atomic
 
@@ -464,16 +548,19 @@ def repair_run(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, vers
             wall = old["wall_time_s"]
     except (OSError, ValueError, TypeError):
         pass
-    good = 0
+    chain: list[dict] = []
+    good = 0                      # chunks 0..good-1 are held by verified parts
     while good < n_chunks:
         try:
-            _verify_one(out, good, times, chunk_samples, n_chunks)
+            d = _verify_one(out, good, times, chunk_samples, n_chunks)
         except PartError:
             break
-        good += 1
-    files = [p for p in list_parts(out) if int(p.stem.split("-")[1]) >= good]
-    files += [p for p in sorted((out / "parts").glob("part-*.json")) if int(p.stem.split("-")[1]) >= good]
-    files += [p for p in (out / "timeseries.parquet", out / "summary.json") if p.exists()]
+        chain.append(d)
+        good = d["last_chunk"] + 1
+    keep = {d["first_chunk"] for d in chain}
+    files = [p for p in list_parts(out) if _first_chunk_of(p) not in keep]
+    files += [p for p in sorted((out / "parts").glob("part-*.json")) if _first_chunk_of(p) not in keep]
+    files += [p for p in (out / "timeseries.parquet", out / "envelope.parquet", out / "summary.json") if p.exists()]
     if good == 0 and (out / "checkpoint.json").exists():
         files.append(out / "checkpoint.json")
     # one folder per repair (UTC time stamp), so a second repair never overwrites the first one's files
@@ -489,29 +576,27 @@ def repair_run(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, vers
     moved = len(files)
     if good == 0:
         return f"no verified part: {moved} file(s) moved to {dest}; the run restarts from t = 0"
-    side = _read_sidecar(out, good - 1)
     from mutual_potential.integrate import IntegratorState
 
-    state = decode_integrator_state(side["state"], IntegratorState)
+    state = decode_integrator_state(chain[-1]["state"], IntegratorState)
     write_json_atomic(out / "checkpoint.json", {
         "checkpoint_version": version, "fingerprint": fingerprint, "next_chunk": good, "status": "running",
         "integrator_status": 0, "message": "rewound by --repair", "wall_time_s": wall,
         "t_s": float(state.t).hex(), "state": encode_integrator_state(state)})
-    return (f"kept parts 0..{good - 1} (verified), moved {moved} file(s) to {dest if moved else '(none)'}; "
-            f"the run continues from t = {state.t:.9g} s")
+    return (f"kept {len(chain)} part(s) with chunks 0..{good - 1} (verified), moved {moved} file(s) to "
+            f"{dest if moved else '(none)'}; the run continues from t = {state.t:.9g} s")
 
 
-def _verify_one(out: Path, i: int, times, chunk_samples, n_chunks) -> None:
-    """verify_parts for the single part ``i`` (grid check as for an intermediate part unless it is
-    the run's last chunk)."""
+def _verify_one(out: Path, i: int, times, chunk_samples, n_chunks) -> dict:
+    """Verify the single part starting at chunk ``i`` and return its manifest entry (grid check as
+    for an intermediate part: all samples of its chunks; its state must decode)."""
     from fidelity.output import part_path
 
     d = _read_sidecar(out, i)
     p = part_path(out, i)
     if not p.is_file() or p.stat().st_size != d["bytes"] or file_sha256(p) != d["sha256"]:
         raise PartError(f"part {p.name} is bad", i)
-    grid = times[i * chunk_samples:(i + 1) * chunk_samples]
-    if d["rows"] != grid.size or float.fromhex(d["t_first_s"]) != grid[0] \
-            or float.fromhex(d["t_last_s"]) != grid[-1]:
-        raise PartError(f"part {p.name} is not chunk {i}", i)
+    if d["last_chunk"] >= n_chunks or not _grid_ok(d, times, chunk_samples, last_part=False)[0]:
+        raise PartError(f"part {p.name} is not chunks {i}..{d['last_chunk']} of this run", i)
     _decode_state(d["state"], p.name)
+    return d

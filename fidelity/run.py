@@ -9,12 +9,20 @@ In-process API (used by ``fidelity run`` and by comparisons/studies)::
 
 Chunking (DESIGN.md "Integration API"): the output samples are ``t_k = k * output_cadence_s``
 (k = 0..n, plus the end time if it is not on the grid); chunk ``i`` holds samples
-``[i C, (i+1) C)`` with ``C = run.chunk_samples``, independent of where a run was interrupted. After
-each chunk the driver writes ``DIR/parts/part-NNNNNN.parquet`` and ``DIR/checkpoint.json`` (both
-atomically; floats of the integrator state as ``float.hex``). At the end — also after a failure, a
-callback exception or Ctrl-C — the parts are consolidated into ``DIR/timeseries.parquet`` and
-``DIR/summary.json`` is written. :func:`resume_run` continues from the checkpoint and produces a
-result bit-identical to an uninterrupted run.
+``[i C, (i+1) C)`` with ``C = run.chunk_samples``, independent of where a run was interrupted. Whole
+chunks are buffered and written as ``DIR/parts/part-NNNNNN.parquet`` (NNNNNN = first chunk of the
+part; :data:`PART_ROWS` samples or :data:`PART_FLUSH_S` of wall time per part), each followed by
+its manifest entry ``DIR/parts/part-NNNNNN.json`` (chunk range, rows, times, SHA-256, the state after
+its last chunk; fidelity.integrity) and ``DIR/checkpoint.json`` (all atomically; floats of the
+integrator state as ``float.hex``). A run integrated from chunk 0 feeds every part, as it is written,
+to ``DIR/timeseries.parquet`` (one row group per part) and/or ``DIR/envelope.parquet``
+(``run.output``) and the statistics of ``DIR/summary.json`` (no read-back); a resumed run makes one
+streaming pass over its parts at the end. No step holds the whole run in memory (memory is
+independent of the run length). At the end — also after a failure, a callback exception or Ctrl-C —
+the buffer is written and the parts are verified against their manifest (they must tile the chunks
+``[0, next_chunk)`` of the checkpoint) before the outputs are finished. :func:`resume_run` verifies
+the inputs, the checkpoint and the parts before integrating, continues from the checkpoint and
+produces a result bit-identical to an uninterrupted run.
 
 Everything model-specific goes through ``mutual_potential.models.build_model`` and
 ``mutual_potential.integrate.integrate_chunk``.
@@ -31,6 +39,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Mapping
 from typing import Callable
 
 import numpy as np
@@ -38,19 +47,25 @@ import numpy as np
 from fidelity import __version__
 from fidelity import integrity, preflight
 from fidelity.config import ConfigError, Scenario, parse_scenario
+from fidelity.envelope import EnvelopeReducer, concat_envelopes, write_envelope_atomic
 from fidelity.output import (
+    PART_WRITE_OPTIONS,
+    TimeseriesWriter,
     concat_tables,
     consolidate_parts,
-    conservation_errors,
+    empty_table,
     decode_value,
     encode_integrator_state,
     encode_value,
+    iter_parts,
     list_parts,
     part_path,
+    read_json,
     table_from_samples,
     write_json_atomic,
     write_parquet_atomic,
 )
+from fidelity.runstats import RunStats
 from fidelity.setup import Setup, build_setup, osculating_elements
 from fidelity.units import YEAR_S
 
@@ -74,7 +89,8 @@ EXIT_BAD_INPUT = 2
 EXIT_INTEGRATION_FAILURE = 3
 EXIT_INTERRUPTED = 130
 
-CHECKPOINT_VERSION = 2  # 2: part manifest (parts/part-NNNNNN.json) and input hashes in run.json
+CHECKPOINT_VERSION = 3  # 2: part manifest (parts/part-NNNNNN.json) and input hashes in run.json;
+                        # 3: a part holds several chunks (manifest: first and last chunk)
 
 
 class RunStopped(Exception):
@@ -83,7 +99,7 @@ class RunStopped(Exception):
 
 @dataclass
 class ChunkInfo:
-    """What a ``callback`` receives after every chunk (after its part and checkpoint are written).
+    """What a ``callback`` receives after every chunk (the chunk's samples are buffered for its part).
 
     index : chunk number (0-based); n_chunks : total; t_s : time reached [s]; n_samples : samples
     in this chunk; status : integrator status of the chunk (0 ok); table : this chunk's columns.
@@ -101,8 +117,10 @@ class ChunkInfo:
 class RunResult:
     """Outcome of a run.
 
-    table : dict[str, ndarray]
-        Every output column (DESIGN.md Output contract), all samples produced.
+    table : Mapping[str, ndarray]
+        Every output column (DESIGN.md Output contract), all samples produced. With an output
+        directory a :class:`ParquetColumns` view of timeseries.parquet (a column is read when
+        accessed; empty with ``run.output = "envelope"``), else the arrays in memory.
     summary : dict
         The content of summary.json.
     status : str
@@ -115,15 +133,19 @@ class RunResult:
         steps, 10 collision, 11 expansion limit).
     out_dir : Path or None
     setup : Setup
+    envelope : dict[str, ndarray] or None
+        The run's envelope (fidelity.envelope columns; also envelope.parquet unless ``run.output =
+        "timeseries"``), windows of ``run.envelope_window_s`` from t = 0.
     """
 
-    table: dict
+    table: Mapping
     summary: dict
     status: str
     message: str
     integrator_status: int
     out_dir: Path | None
     setup: Setup
+    envelope: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -334,49 +356,6 @@ def _resolved(setup: Setup, model) -> dict:
     return out
 
 
-def _tidal_bookkeeping(model, table) -> dict | None:
-    """Energy removed by the tides, by trapezoid quadrature of the sampled tidal power (note §B.4).
-
-    P_tide = -sum_i |Gamma_i| |phidot_i,perp| (kernels.tides.tidal_power, N components). Compared
-    with the change of the total energy; the difference is NPA dissipation plus integration and
-    quadrature error (the quadrature of a power that reverses sign twice per libration cycle at the
-    sample cadence is only approximate).
-    """
-    if not getattr(model.system.tides, "enabled", False) or table["t_s"].size < 2:
-        return None
-    from mutual_potential.kernels import tides as tk
-
-    def to_n(b: str, w: str) -> np.ndarray:
-        """Body-frame rates -> N components, v' = v + 2 q0 (q x v) + 2 q x (q x v) (unit q)."""
-        q0 = table[f"q{b}_w"][:, None]
-        q = np.column_stack([table[f"q{b}_{c}"] for c in "xyz"])
-        v = np.column_stack([table[f"{w}_{c}"] for c in "xyz"])
-        qv = np.cross(q, v)
-        return v + 2.0 * q0 * qv + 2.0 * np.cross(q, qv)
-
-    t = table["t_s"]
-    Rn = np.column_stack([table["rx_m"], table["ry_m"], table["rz_m"]])
-    Vn = np.column_stack([table["vx_m_s"], table["vy_m_s"], table["vz_m_s"]])
-    wa, wb = to_n("A", "wA"), to_n("B", "wB")
-    P = np.array([tk.tidal_power(Rn[k], Vn[k], wa[k], wb[k], model.tide_p) for k in range(t.size)])
-    work = float(np.sum(0.5 * (P[1:] + P[:-1]) * np.diff(t)))
-    dE = float(table["energy_total_J"][-1] - table["energy_total_J"][0])
-    return {"tidal_work_J": work, "energy_change_J": dE, "residual_J": dE - work,
-            "mean_tidal_power_W": work / float(t[-1] - t[0]),
-            "method": "trapezoid quadrature of sampled tidal power"}
-
-
-def _final_metrics(table) -> dict:
-    t = table["t_s"]
-    if t.size == 0:
-        return {}
-    last_year = t >= t[-1] - YEAR_S
-    return {"t_end_s": float(t[-1]), "a_m": float(table["a_m"][-1]), "e": float(table["e"][-1]),
-            "separation_m": float(table["separation_m"][-1]),
-            "libration_amplitude_rad": float(np.max(np.abs(table["libration_rad"][last_year]))),
-            "libration_window_s": float(t[-1] - t[last_year][0])}
-
-
 # --------------------------------------------------------------------------------------------
 # Driver
 # --------------------------------------------------------------------------------------------
@@ -406,12 +385,14 @@ def run_scenario(scenario: Scenario, model: str = "simple", out_dir: str | os.Pa
     model : str
         Registered model name (``"simple"``, ``"hifi"``).
     out_dir : path, optional
-        Write parts, checkpoint, timeseries.parquet and summary.json there (must not hold a run).
-        Without it everything stays in memory.
+        Write parts, checkpoint, timeseries.parquet and/or envelope.parquet (``run.output``) and
+        summary.json there (must not hold a run); memory then stays bounded by one part
+        (:data:`PART_ROWS` samples) whatever the run length. Without it everything stays in memory.
     progress : callable(t_done_s, t_total_s), optional
         E.g. a :class:`ProgressBar`.
     callback : callable(ChunkInfo), optional
-        Called after every chunk (after its files are written). Raising :class:`RunStopped`
+        Called after every chunk (its samples are buffered for the next part file, which is written
+        at the latest when the run ends, fails or stops). Raising :class:`RunStopped`
         stops the run cleanly; any other exception stops it too (files are finalised) and is
         re-raised.
     model_options : dict, optional
@@ -548,7 +529,8 @@ def resume_run(out_dir: str | os.PathLike, progress=None, callback=None, repair:
     ck = None
     if (out / "checkpoint.json").is_file():
         ck = integrity.load_checkpoint(out, meta["fingerprint"], n_chunks, CHECKPOINT_VERSION)
-    integrity.verify_parts(out, ck[0]["next_chunk"] if ck else 0, ts, scenario.run.chunk_samples)
+    if not (ck and ck[0].get("parts_removed")):  # else: an envelope-only run, parts deleted at completion
+        integrity.verify_parts(out, ck[0]["next_chunk"] if ck else 0, ts, scenario.run.chunk_samples)
     with integrity.pinned_inputs(meta.get("inputs")):
         return _resume_pinned(out, meta, scenario, model, opts, ck, progress, callback)
 
@@ -564,11 +546,18 @@ def _resume_pinned(out: Path, meta: dict, scenario: Scenario, model: str, opts, 
         first = int(ck["next_chunk"])
         wall = float.fromhex(ck["wall_time_s"])
         if ck.get("status") in ("completed", "failed"):
+            if ck.get("parts_removed"):       # envelope-only run: parts deleted after completion
+                if not (out / "summary.json").is_file():
+                    raise ConfigError("resume", f"the parts of the completed envelope-only run in '{out}' were "
+                                      "deleted at its end, and its summary.json is missing; nothing can be "
+                                      "re-finalised. Start the run again in a new directory")
+                return _result_from_files(setup, out)
             return _finalise(setup, mdl, out, None, state, first, ck["status"], int(ck["integrator_status"]),
                              ck["message"], wall, _n_chunks(scenario))
     else:  # killed before the first chunk finished
         it = scenario.integrator
         state, first, wall = initial_state(mdl, setup.y0, 0.0, rtol=it.rtol, atol=it.atol), 0, 0.0
+    _drop_stale_parts(out, first)
     return _drive(setup, mdl, model, opts, out, state, first_chunk=first, wall_before=wall,
                   progress=progress, callback=callback)
 
@@ -615,14 +604,97 @@ def iter_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
             return
 
 
+#: Part files: the driver buffers whole chunks and writes them as one part file (then the
+#: checkpoint) when the buffer holds >= PART_ROWS samples or PART_FLUSH_S seconds of wall time have
+#: passed since the last write, and always when the run ends, fails or is stopped. A few large
+#: parts instead of one per 2048-sample chunk: ~5 ms of fixed cost per Parquet file and per fsynced
+#: checkpoint would otherwise dominate a 10^7-sample run (bench/bench_long_run.py). Memory: at most
+#: one buffer (65 536 rows x 41 columns x 8 B = 21 MB). A kill loses at most the buffered chunks,
+#: which a resume recomputes bit-identically (the checkpoint is the state after the last part).
+PART_ROWS = 65536
+PART_FLUSH_S = 10.0
+
+
+class _PartBuffer:
+    """Whole chunks waiting to be written as one part ``parts/part-<first chunk>.parquet``. Each
+    written part gets its manifest entry (fidelity.integrity.record_part: chunk range, rows, times,
+    SHA-256, the integrator state after its last chunk) before the caller writes the checkpoint;
+    the part table is then passed to ``sinks`` (the outputs of a run integrated from chunk 0)."""
+
+    def __init__(self, out: Path, first_chunk: int, state, sinks=None):
+        self.out = out
+        self.sinks = sinks
+        self.tables: list[dict] = []
+        self.first: int | None = None
+        self.last: int | None = None
+        self.state = None
+        self.rows = 0
+        self.t_flush = time.monotonic()
+        # the checkpoint after a flush: the next chunk after every buffered one and the state there
+        self.next_chunk, self.next_state = first_chunk, state
+
+    def add(self, index: int, table: dict, state) -> None:
+        """Buffer chunk ``index`` (its table and the integrator state after it)."""
+        self.tables.append(table)
+        self.rows += int(table["t_s"].size)
+        if self.first is None:
+            self.first = index
+        self.last, self.next_chunk = index, index + 1
+        self.state = self.next_state = state
+
+    def due(self) -> bool:
+        return self.rows >= PART_ROWS or (self.tables and time.monotonic() - self.t_flush >= PART_FLUSH_S)
+
+    def flush(self) -> None:
+        tb = None
+        if self.tables:
+            tb = self.tables[0] if len(self.tables) == 1 else concat_tables(self.tables)
+            write_parquet_atomic(part_path(self.out, self.first), tb, **PART_WRITE_OPTIONS)
+            # [integrity] manifest entry of the part, before its checkpoint
+            integrity.record_part(self.out, self.first, self.last, tb, self.state)
+        self.tables, self.first, self.last, self.state, self.rows = [], None, None, None, 0
+        self.t_flush = time.monotonic()
+        if tb is not None and self.sinks is not None and not self.sinks.broken:
+            try:
+                self.sinks(tb)
+            except BaseException:
+                # e.g. disk full while writing timeseries.parquet: the parts are complete, so
+                # _finalise falls back to consolidating them
+                self.sinks.broken = True
+                self.sinks.abort()
+                raise
+
+
+def _drop_stale_parts(out: Path, first_chunk: int) -> None:
+    """Remove parts (and their manifest entries) starting at or after ``first_chunk``, written by a
+    run killed between a part and its checkpoint: the resumed run writes those samples again."""
+    d = out / "parts"
+    if not d.is_dir():
+        return
+    for p in sorted(d.glob("part-*.parquet")) + sorted(d.glob("part-*.json")):
+        if int(p.stem.split("-")[1]) >= first_chunk:
+            p.unlink()
+
+
 def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state, *, first_chunk: int,
            wall_before: float, progress, callback, recorder=None, record_as: str | None = None) -> RunResult:
+    """The chunk loop: integrate, buffer/write parts and checkpoints (``out``) or keep the tables
+    (in memory), feed the recorder, progress and callback; then :func:`_finalise`."""
     sc = setup.scenario
     ts = sample_times(sc.run.duration_s, sc.run.output_cadence_s)
     n_chunks = _n_chunks(sc)
     fp = _fingerprint(sc, model, model_options)
-    tables = []
+    tables = []                                  # in-memory runs only
+    # a run integrated from chunk 0 here feeds the outputs as it writes its parts (no read-back);
+    # a resumed run consolidates its parts in _finalise
+    sinks = None
+    if out is not None and first_chunk == 0:
+        _remove_temp_outputs(out)
+        sinks = _SampleSinks(setup, mdl, out / "timeseries.parquet" if sc.run.output in ("both", "timeseries")
+                             else None)
+    buf = _PartBuffer(out, first_chunk, state, sinks) if out is not None else None
     status, istatus, message = "completed", 0, "done"
+    ck_message = "done"
     t_wall0 = time.monotonic()
     reraise = None
     i = first_chunk
@@ -630,16 +702,18 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
         for i, _, res, tb in iter_chunks(setup, mdl, state, first_chunk):
             state = res.state
             failed = res.status != 0
+            ck_message = res.message
             if failed:
                 status, istatus, message = "failed", res.status, res.message
             if out is not None:
                 if res.t.size or not failed:
-                    write_parquet_atomic(part_path(out, i), tb)
-                    integrity.record_part(out, i, tb, state)  # [integrity] manifest entry of the part
-                nxt = i + 1 if (res.t.size or not failed) else i
-                _checkpoint(out, fp, state, nxt, "failed" if failed else "running", res.status, res.message,
-                            wall_before + time.monotonic() - t_wall0)
-            tables.append(tb)
+                    buf.add(i, tb, state)
+                if not failed and buf.due():
+                    buf.flush()   # part + manifest entry, then the checkpoint at the part's end
+                    _checkpoint(out, fp, buf.next_state, buf.next_chunk, "running", res.status, res.message,
+                                wall_before + time.monotonic() - t_wall0)
+            else:
+                tables.append(tb)
             i += 1                       # chunks done (the iterator restarts from its own index)
             if recorder is not None and res.t.size:
                 recorder.write_batch(record_as or model, res.t, tb)
@@ -657,33 +731,154 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
     except BaseException as exc:  # callback or I/O error: finalise, then re-raise
         status, message, reraise = "stopped", f"stopped by exception: {type(exc).__name__}: {exc}", exc
     wall = wall_before + time.monotonic() - t_wall0
-    if out is not None and status == "completed":
-        _checkpoint(out, fp, state, n_chunks, "completed", 0, "done", wall)
-    result = _finalise(setup, mdl, out, tables if first_chunk == 0 else None, state, i, status, istatus, message,
-                       wall, n_chunks)
+    if out is not None:
+        try:
+            buf.flush()              # every sample produced so far, then the matching checkpoint
+        except BaseException:
+            if sinks is not None:
+                sinks.abort()
+            raise
+        if status == "completed":
+            _checkpoint(out, fp, state, n_chunks, "completed", 0, "done", wall)
+        elif status == "failed":   # the failed state (its counters go to the summary)
+            _checkpoint(out, fp, state, buf.next_chunk, "failed", istatus, message, wall)
+        elif buf.next_chunk > first_chunk:   # the state after the last part, as in its manifest entry
+            _checkpoint(out, fp, buf.next_state, buf.next_chunk, "running", 0, ck_message, wall)
+        # else: stopped before a chunk of this session finished; the checkpoint on disk (if any) holds
+    result = _finalise(setup, mdl, out, tables if out is None else None, state, i, status, istatus, message,
+                       wall, n_chunks, sinks=None if sinks is None or sinks.broken else sinks)
     if reraise is not None:
         raise reraise
     return result
 
 
+class ParquetColumns(Mapping):
+    """Read-only column mapping of a Parquet file: a column is read when first accessed (then cached).
+
+    ``RunResult.table`` of a run with an output directory, so a 10^7-sample run is not loaded unless
+    the caller asks for its columns (``res.table["e"]`` reads only ``e``)."""
+
+    def __init__(self, path: Path):
+        import pyarrow.parquet as pq
+
+        self.path = Path(path)
+        self._names = tuple(pq.read_schema(self.path).names)
+        self._cache: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self._cache:
+            if key not in self._names:
+                raise KeyError(key)
+            import pyarrow.parquet as pq
+
+            self._cache[key] = pq.read_table(self.path, columns=[key]).column(key).to_numpy()
+        return self._cache[key]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
+class _SampleSinks:
+    """The consumers of a run's samples, fed whole tables in time order: the summary statistics
+    (fidelity.runstats.RunStats), the envelope (fidelity.envelope.EnvelopeReducer, windows of
+    ``run.envelope_window_s`` from t = 0, the last one closed at the planned end) and, with
+    ``timeseries_path``, the streaming writer of timeseries.parquet (fidelity.output.TimeseriesWriter,
+    atomic on :meth:`close`)."""
+
+    def __init__(self, setup: Setup, mdl, timeseries_path: Path | None = None):
+        sc = setup.scenario
+        T = float(sample_times(sc.run.duration_s, sc.run.output_cadence_s)[-1])
+        tide_p = mdl.tide_p if getattr(setup.system.tides, "enabled", False) else None
+        self.stats = RunStats(reduced_mass=setup.system.reduced_mass, tide_p=tide_p)
+        self.window_s = sc.run.envelope_window_s
+        self._env = EnvelopeReducer(self.window_s, 0.0, t_end_s=T if T > 0 else None)
+        self._env_rows: list[dict] = []
+        self.writer = TimeseriesWriter(timeseries_path) if timeseries_path is not None else None
+        self.broken = False
+
+    def __call__(self, tb) -> None:
+        if self.writer is not None:
+            self.writer.write(tb)
+        self.stats.update(tb)
+        if tb["t_s"].size:
+            self._env_rows.append(self._env.update(tb["t_s"], tb))
+
+    def close(self) -> dict:
+        """Finish the timeseries file (rename) and return the envelope table."""
+        if self.writer is not None:
+            self.writer.close()
+        return concat_envelopes(self._env_rows + [self._env.finish()])
+
+    def abort(self) -> None:
+        if self.writer is not None:
+            self.writer.abort()
+            self.writer = None
+
+
+def _remove_temp_outputs(out: Path) -> None:
+    """Temporary files of a killed run's streaming writers (``.timeseries.parquet.*.tmp``)."""
+    for p in out.glob(".timeseries.parquet.*.tmp"):
+        p.unlink()
+
+
 def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: int, status: str, istatus: int,
-              message: str, wall: float, n_chunks: int) -> RunResult:
-    """Consolidate parts, compute the summary, write summary.json; return the RunResult."""
+              message: str, wall: float, n_chunks: int, sinks: _SampleSinks | None = None) -> RunResult:
+    """Verify the parts, finish the sample outputs, compute the summary, write summary.json; return
+    the RunResult.
+
+    With an output directory the parts must first tile the chunks ``[0, next_chunk)`` of the
+    checkpoint and match their manifest entries (fidelity.integrity.verify_parts; parts this
+    process wrote and whose stat is unchanged are not hashed again, so for a fresh run this is a
+    stat per part, no read-back); a bad part raises ``PartError`` before any output is finished.
+    ``sinks`` already fed with every sample (a run integrated from chunk 0 in this process feeds
+    them at every part write, from the tables just written): close them. Otherwise (a resumed run,
+    or re-finalising) one streaming pass over the verified part files feeds fresh sinks —
+    ``timeseries.parquet`` (one row group per part) and/or ``envelope.parquet`` (``run.output``)
+    and the statistics; in memory, the tables. Only one part is in memory at a time; with
+    ``run.output = "envelope"`` the parts of a completed run are deleted (they are needed only to
+    resume)."""
     sc = setup.scenario
     ts = sample_times(sc.run.duration_s, sc.run.output_cadence_s)
+    mode = sc.run.output
+    want_ts, want_env = mode in ("both", "timeseries"), mode in ("both", "envelope")
+    n_parts = 0
     if out is not None:
-        n_parts = integrity.parts_expected(out)  # [integrity] verify every part before consolidating
-        integrity.verify_parts(out, n_parts, ts, sc.run.chunk_samples, trust_own_writes=True)
-        table = consolidate_parts(out, n_parts)
-    else:
-        table = concat_tables(tables or [])
-    conservation = conservation_errors(table, reduced_mass=setup.system.reduced_mass)
+        try:  # [integrity] verify every part before finishing the outputs
+            entries = integrity.verify_parts(out, integrity.parts_expected(out), ts, sc.run.chunk_samples,
+                                             trust_own_writes=True)
+        except BaseException:
+            if sinks is not None:
+                sinks.abort()
+            raise
+        n_parts = len(entries)
     dissipative = bool(setup.system.tides.enabled or setup.system.npa.enabled)
+    if out is None:
+        table = concat_tables(tables or [])
+        sinks = _SampleSinks(setup, mdl)
+        sinks(table)
+    elif sinks is None:             # consolidation: one pass over the parts
+        _remove_temp_outputs(out)
+        sinks = _SampleSinks(setup, mdl)
+        if want_ts:
+            consolidate_parts(out, n_parts, sinks=(sinks,))
+        else:
+            for tb in iter_parts(list_parts(out)[:n_parts]):
+                sinks(tb)
+    envelope = sinks.close()
+    stats = sinks.stats
+    if out is not None and want_env:
+        write_envelope_atomic(out / "envelope.parquet", envelope, window_s=sc.run.envelope_window_s)
+    if out is not None:
+        table = ParquetColumns(out / "timeseries.parquet") if want_ts else empty_table()
+    conservation = stats.conservation()
     conservation["dissipation_on"] = dissipative
     conservation["note"] = ("dissipation on: energy change includes the physical dissipation; H is conserved "
                             "by the tidal and NPA torques" if dissipative else
                             "conservative run: both are integration errors")
-    tb = _tidal_bookkeeping(mdl, table)
+    tb = stats.tidal_bookkeeping()
     if tb is not None:
         conservation["tidal_bookkeeping"] = tb
     summary = {
@@ -695,19 +890,39 @@ def _finalise(setup: Setup, mdl, out: Path | None, tables, state, chunks_done: i
                      "fingerprint": sc.fingerprint(), "inputs": sc.to_dict()},
         "resolved": _resolved(setup, mdl),
         "run": {"duration_s": float(ts[-1]), "output_cadence_s": sc.run.output_cadence_s,
-                "n_samples_planned": int(ts.size), "n_samples": int(table["t_s"].size),
+                "n_samples_planned": int(ts.size), "n_samples": int(stats.n),
                 "chunk_samples": sc.run.chunk_samples, "n_chunks": n_chunks, "chunks_done": int(chunks_done),
-                "integration_time_s": float(state.t), "wall_time_s": wall,
-                "epoch_utc": sc.run.epoch, "end_utc": _utc_of(sc.run.epoch, float(table["t_s"][-1]) if table["t_s"].size else 0.0)},
+                "integration_time_s": float(state.t), "wall_time_s": wall, "output": mode,
+                "envelope_window_s": sc.run.envelope_window_s, "n_envelope_windows": int(envelope["t_start_s"].size),
+                "epoch_utc": sc.run.epoch, "end_utc": _utc_of(sc.run.epoch, stats.last["t_s"] if stats.n else 0.0)},
         "counters": {"nfev": int(state.nfev), "naccept": int(state.naccept), "nreject": int(state.nreject)},
         "conservation": conservation,
-        "final": _final_metrics(table),
+        "final": stats.final_metrics(),
         "provenance": _provenance(),
         "files": None,
     }
     if out is not None:
-        summary["files"] = {"timeseries": str(out / "timeseries.parquet"), "summary": str(out / "summary.json"),
+        summary["files"] = {"timeseries": str(out / "timeseries.parquet") if want_ts else None,
+                            "envelope": str(out / "envelope.parquet") if want_env else None,
+                            "summary": str(out / "summary.json"),
                             "checkpoint": str(out / "checkpoint.json"), "parts": str(out / "parts")}
         write_json_atomic(out / "summary.json", summary)
+        if not want_ts and status == "completed":
+            # the checkpoint says so first, so a resume never looks for the parts' manifest
+            ck = read_json(out / "checkpoint.json")
+            ck["parts_removed"] = True
+            write_json_atomic(out / "checkpoint.json", ck)
+            _drop_stale_parts(out, 0)
     return RunResult(table=table, summary=summary, status=status, message=message, integrator_status=istatus,
-                     out_dir=out, setup=setup)
+                     out_dir=out, setup=setup, envelope=envelope)
+
+
+def _result_from_files(setup: Setup, out: Path) -> RunResult:
+    """RunResult of a finished envelope-only run whose parts were deleted (nothing to re-finalise)."""
+    from fidelity.envelope import read_envelope
+
+    summary = read_json(out / "summary.json")
+    env = read_envelope(out / "envelope.parquet")[0] if (out / "envelope.parquet").is_file() else None
+    st = summary["status"]
+    return RunResult(table=empty_table(), summary=summary, status=st, message=summary["stop_reason"],
+                     integrator_status=int(summary["integrator_status"]), out_dir=out, setup=setup, envelope=env)

@@ -1,0 +1,182 @@
+"""Streaming run statistics of summary.json: conservation errors, tidal bookkeeping, final metrics.
+
+``fidelity.run`` feeds every part (or chunk) of a run, in time order, to one :class:`RunStats`, so the
+summary never needs the whole table in memory. The quantities and their definitions are those of
+``fidelity.output.conservation_errors`` (note §G, §E.9) and of the tidal bookkeeping (note §B.4):
+
+* conservation: ``max |E - E0| / |E0|``, ``max |H - H0| / |H0|``, the final changes, and the same
+  errors over ``|E_free(0)|`` and the orbital angular momentum ``m |R0 x V0|``; maxima over chunks
+  are the maxima over all samples, so the numbers are bit-identical to the one-shot computation;
+* tidal work: trapezoid quadrature ``sum 1/2 (P_k + P_(k+1)) (t_(k+1) - t_k)`` of the sampled tidal
+  power ``P = -sum_i |Gamma_i| |phidot_i,perp|`` (mutual_potential.kernels.tides.tidal_power,
+  evaluated per sample in a compiled loop); the trapezoid between two chunks is added from the
+  carried last sample. Summing per chunk changes only the rounding of the sum (relative ~1e-15);
+* final metrics: last a, e, separation and the libration amplitude max |libration| over the samples
+  with ``t >= t_end - 1 yr`` (``t_end`` = time of the last sample): the accumulator keeps the time
+  and |libration| of the latest year of samples (blocks older than that are dropped), so its memory
+  depends on the cadence (0.8 MB at 600 s), not on the run length.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+from numba import njit
+
+from fidelity.units import YEAR_S
+from mutual_potential.kernels.tides import tidal_power
+
+__all__ = ["RunStats", "tidal_power_series"]
+
+
+@njit(cache=True)
+def _to_n_row(q0, qx, qy, qz, vx, vy, vz):
+    """Body-frame vector -> N components, v' = v + 2 q0 (q x v) + 2 q x (q x v) (unit quaternion q)."""
+    cx, cy, cz = qy * vz - qz * vy, qz * vx - qx * vz, qx * vy - qy * vx
+    ex, ey, ez = qy * cz - qz * cy, qz * cx - qx * cz, qx * cy - qy * cx
+    f = 2.0 * q0
+    return vx + f * cx + 2.0 * ex, vy + f * cy + 2.0 * ey, vz + f * cz + 2.0 * ez
+
+
+@njit(cache=True)
+def _tidal_power_loop(rx, ry, rz, vx, vy, vz, qa, wa, qb, wb, p):
+    """P_k [W] = tidal_power(R_k, V_k, wA_k, wB_k, p) for every sample k: R, V N components (columns),
+    qa/qb (4, n) quaternions (w, x, y, z), wa/wb (3, n) body-frame rates, rotated to N here."""
+    n = rx.size
+    out = np.empty(n)
+    R, V, WA, WB = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    for k in range(n):
+        R[0], R[1], R[2] = rx[k], ry[k], rz[k]
+        V[0], V[1], V[2] = vx[k], vy[k], vz[k]
+        WA[0], WA[1], WA[2] = _to_n_row(qa[0, k], qa[1, k], qa[2, k], qa[3, k], wa[0, k], wa[1, k], wa[2, k])
+        WB[0], WB[1], WB[2] = _to_n_row(qb[0, k], qb[1, k], qb[2, k], qb[3, k], wb[0, k], wb[1, k], wb[2, k])
+        out[k] = tidal_power(R, V, WA, WB, p)
+    return out
+
+
+@njit(cache=True)
+def _drift_kernel(E, Hx, Hy, Hz, E0, H0x, H0y, H0z):
+    """(max |E - E0|, max |H - H0|, |H - H0| of the last sample) over the samples (J, kg m^2/s)."""
+    mE, mH, d = 0.0, 0.0, 0.0
+    for k in range(E.size):
+        e = abs(E[k] - E0)
+        if e > mE:
+            mE = e
+        dx, dy, dz = Hx[k] - H0x, Hy[k] - H0y, Hz[k] - H0z
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if d > mH:
+            mH = d
+    return mE, mH, d
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def tidal_power_series(table: Mapping[str, np.ndarray], tide_p) -> np.ndarray:
+    """Tidal power P [W] at every sample of ``table`` (output columns), ``tide_p`` = model.tide_p."""
+    c = lambda *names: np.stack([_f64(table[x]) for x in names])  # noqa: E731
+    return _tidal_power_loop(_f64(table["rx_m"]), _f64(table["ry_m"]), _f64(table["rz_m"]),
+                             _f64(table["vx_m_s"]), _f64(table["vy_m_s"]), _f64(table["vz_m_s"]),
+                             c("qA_w", "qA_x", "qA_y", "qA_z"), c("wA_x", "wA_y", "wA_z"),
+                             c("qB_w", "qB_x", "qB_y", "qB_z"), c("wB_x", "wB_y", "wB_z"), tide_p)
+
+
+class RunStats:
+    """Accumulates the summary statistics over time-ordered tables (module docstring).
+
+    Parameters
+    ----------
+    reduced_mass : m = M_A M_B / (M_A + M_B) [kg] for the error over the orbital angular momentum.
+    tide_p : the model's tide parameters (``model.tide_p``) when the tides are on, else None.
+    """
+
+    def __init__(self, reduced_mass: float | None = None, tide_p=None):
+        self.reduced_mass = reduced_mass
+        self.tide_p = tide_p
+        self.n = 0
+        self.E0 = self.H0 = self.Efree0 = self.R0 = self.V0 = None
+        self.t0 = None
+        self.max_dE = 0.0
+        self.max_dH = 0.0
+        self.last = None          # last row: dict of floats
+        self.last_dH = 0.0
+        self.work = 0.0
+        self.P_last = None
+        self.tail: list[tuple[np.ndarray, np.ndarray]] = []   # (t, |libration|) of the latest year
+
+    def update(self, table: Mapping[str, np.ndarray]) -> None:
+        t = np.asarray(table["t_s"])
+        if t.size == 0:
+            return
+        E = _f64(table["energy_total_J"])
+        if self.n == 0:
+            self.t0 = float(t[0])
+            self.E0 = E[0]
+            self.H0 = np.array([table["Hx"][0], table["Hy"][0], table["Hz"][0]], dtype=np.float64)
+            self.Efree0 = table["energy_free_J"][0]
+            self.R0 = np.array([table["rx_m"][0], table["ry_m"][0], table["rz_m"][0]])
+            self.V0 = np.array([table["vx_m_s"][0], table["vy_m_s"][0], table["vz_m_s"][0]])
+        mE, mH, self.last_dH = _drift_kernel(E, _f64(table["Hx"]), _f64(table["Hy"]), _f64(table["Hz"]),
+                                             float(self.E0), float(self.H0[0]), float(self.H0[1]), float(self.H0[2]))
+        self.max_dE = max(self.max_dE, mE)
+        self.max_dH = max(self.max_dH, mH)
+        self.last = {"t_s": float(t[-1]), "E": E[-1], "a_m": float(table["a_m"][-1]), "e": float(table["e"][-1]),
+                     "separation_m": float(table["separation_m"][-1])}
+        if self.tide_p is not None:
+            P = tidal_power_series(table, self.tide_p)
+            if self.P_last is not None:
+                self.work += 0.5 * (P[0] + self.P_last[1]) * (t[0] - self.P_last[0])
+            if t.size > 1:
+                self.work += float(np.sum(0.5 * (P[1:] + P[:-1]) * np.diff(t)))
+            self.P_last = (float(t[-1]), float(P[-1]))
+        self.tail.append((np.array(t, dtype=np.float64), np.abs(np.asarray(table["libration_rad"], dtype=np.float64))))
+        t_from = float(t[-1]) - YEAR_S
+        while len(self.tail) > 1 and self.tail[0][0][-1] < t_from:
+            self.tail.pop(0)
+        self.n += int(t.size)
+
+    # ------------------------------------------------------------------------------ results
+
+    def conservation(self) -> dict:
+        """The dict of ``fidelity.output.conservation_errors`` for the samples seen."""
+        keys = ("max_rel_energy_error", "max_rel_H_error", "final_rel_energy_change", "final_rel_H_change",
+                "max_energy_error_over_free", "max_H_error_over_orbital")
+        if self.n == 0:
+            return dict.fromkeys(keys)
+        nH0 = np.linalg.norm(self.H0)
+        out = {
+            "max_rel_energy_error": float(self.max_dE / abs(self.E0)),
+            "max_rel_H_error": float(self.max_dH / nH0),
+            "final_rel_energy_change": float((self.last["E"] - self.E0) / abs(self.E0)),
+            "final_rel_H_change": float(self.last_dH / nH0),
+            "max_energy_error_over_free": float(self.max_dE / abs(self.Efree0)),
+            "max_H_error_over_orbital": None,
+        }
+        if self.reduced_mass is not None:
+            out["max_H_error_over_orbital"] = float(self.max_dH / (self.reduced_mass
+                                                                    * np.linalg.norm(np.cross(self.R0, self.V0))))
+        return out
+
+    def tidal_bookkeeping(self) -> dict | None:
+        """Tidal work vs energy change (note §B.4), None without tides or with fewer than 2 samples."""
+        if self.tide_p is None or self.n < 2:
+            return None
+        dE = float(self.last["E"] - self.E0)
+        return {"tidal_work_J": self.work, "energy_change_J": dE, "residual_J": dE - self.work,
+                "mean_tidal_power_W": self.work / (self.last["t_s"] - self.t0),
+                "method": "trapezoid quadrature of sampled tidal power"}
+
+    def final_metrics(self) -> dict:
+        """Last a, e, separation; libration amplitude over the last year and that window's length."""
+        if self.n == 0:
+            return {}
+        t_end = self.last["t_s"]
+        t = np.concatenate([b[0] for b in self.tail])
+        lib = np.concatenate([b[1] for b in self.tail])
+        m = t >= t_end - YEAR_S
+        return {"t_end_s": t_end, "a_m": self.last["a_m"], "e": self.last["e"],
+                "separation_m": self.last["separation_m"], "libration_amplitude_rad": float(np.max(lib[m])),
+                "libration_window_s": float(t_end - t[m][0])}
