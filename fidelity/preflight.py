@@ -135,8 +135,9 @@ def estimate_output(scenario: Scenario) -> tuple[int, int]:
     """(samples, bytes) of the run's time series, from run length and cadence (no allocation).
 
     Samples = floor(T / cadence) + 1 (+1 if T is off the grid; fidelity.run.sample_times); bytes =
-    samples x :data:`BYTES_PER_SAMPLE`. On disk the run holds it twice (parts and the consolidated
-    file); in memory the driver holds it once.
+    samples x :data:`BYTES_PER_SAMPLE` (uncompressed: an upper bound of the compressed Parquet files).
+    On disk the run holds it up to twice (parts and timeseries.parquet); in memory the driver holds
+    at most one part (fidelity.run.PART_ROWS samples), whatever the run length.
     """
     T, dt = scenario.run.duration_s, scenario.run.output_cadence_s
     if T is None:

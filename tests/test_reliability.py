@@ -242,6 +242,20 @@ def test_gap_in_the_parts_refused_then_repair(stopped, reference):
     assert_tables_equal(read_parquet(stopped / "timeseries.parquet"), reference)
 
 
+def test_part_after_the_checkpoint_is_replaced(stopped, reference):
+    """A run killed between a part (and its manifest entry) and the checkpoint: the part starts at
+    the checkpoint's next chunk, is not part of the run, and the resume writes those chunks again."""
+    src = stopped / "parts"
+    (src / "part-000005.parquet").write_bytes(b"not a part of this run")
+    side = json.loads((src / "part-000004.json").read_text())
+    side.update(index=5, first_chunk=5, last_chunk=6, file="part-000005.parquet")
+    (src / "part-000005.json").write_text(json.dumps(side))
+    assert main(["run", "--resume", str(stopped), "--quiet"]) == 0
+    assert_tables_equal(read_parquet(stopped / "timeseries.parquet"), reference)
+    assert [(e["first_chunk"], e["last_chunk"]) for e in integrity.verify_parts(stopped, 7)] == \
+        [(0, 1), (2, 3), (4, 4), (5, 6)]
+
+
 def test_overlapping_parts_refused(stopped, capsys):
     """A stray part starting inside another part's chunk range (two parts would hold chunk 3)."""
     src = stopped / "parts"
