@@ -2,7 +2,11 @@
 resume that cannot change the answer.
 
 Runs are short (the simple model, 2 simulated days at a 1-h cadence in chunks of 8 samples: 49
-samples, 7 chunks). Exit codes are checked through the real command line in a subprocess where the
+samples, 7 chunks). In-process runs write parts of two chunks (``fidelity.run.PART_ROWS`` = 16, the
+autouse fixture ``two_chunks_per_part``), so every check runs on the multi-chunk part layout: parts
+``part-000000`` (chunks 0-1), ``part-000002`` (2-3), ``part-000004`` (4-5), ``part-000006`` (6).
+Subprocess runs keep the default PART_ROWS (one part for the whole short run), so a resume there
+also changes the layout, which must not change a sample. Exit codes are checked through the real command line in a subprocess where the
 process boundary matters (signals, disk full, corrupt files), otherwise through ``fidelity.cli.main``.
 """
 
@@ -57,19 +61,30 @@ def assert_tables_equal(a, b):
         assert np.array_equal(a[c], b[c]), c
 
 
+@pytest.fixture(autouse=True)
+def two_chunks_per_part(monkeypatch):
+    import fidelity.run as fr
+
+    monkeypatch.setattr(fr, "PART_ROWS", 16)     # 2 chunks of 8 samples per part file
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """An uninterrupted run of the short scenario: the bit-identical target of every resume."""
+    """An uninterrupted run of the short scenario: the bit-identical target of every resume (module
+    scope: written with the default PART_ROWS, i.e. one part)."""
     d = tmp_path_factory.mktemp("ref") / "run"
     return run_scenario(short(), out_dir=d).table
 
 
 @pytest.fixture
 def stopped(tmp_path):
-    """A run stopped after 3 of its 7 chunks (checkpoint next_chunk = 3)."""
+    """A run stopped after 5 of its 7 chunks (checkpoint next_chunk = 5): parts part-000000 (chunks
+    0-1), part-000002 (2-3) and part-000004 (chunk 4, written when the run stopped)."""
     d = tmp_path / "run"
-    r = run_scenario(short(), out_dir=d, callback=stop_after(3))
+    r = run_scenario(short(), out_dir=d, callback=stop_after(5))
     assert r.status == "stopped"
+    assert [p.name for p in sorted((d / "parts").glob("part-*.parquet"))] == \
+        ["part-000000.parquet", "part-000002.parquet", "part-000004.parquet"]
     return d
 
 
@@ -152,15 +167,15 @@ def test_default_mesh_is_pinned_on_resume(tmp_path, monkeypatch, reference):
 
 
 def test_missing_part_refused_before_integrating_then_repair(stopped, reference):
-    (stopped / "parts" / "part-000001.parquet").unlink()
+    (stopped / "parts" / "part-000002.parquet").unlink()
     before = snapshot(stopped)
     rc, out, err = cli("run", "--resume", stopped, "--quiet")
     assert rc == 2, err
-    assert "part-000001.parquet is missing" in err and "--repair" in err and "Traceback" not in err
+    assert "part-000002.parquet is missing" in err and "--repair" in err and "Traceback" not in err
     assert snapshot(stopped) == before                      # nothing integrated, nothing consolidated
     rc, out, err = cli("run", "--resume", stopped, "--repair", "--quiet")
     assert rc == 0, err
-    assert "repair" in err and len(list((stopped / "discarded").glob("*/part-000002.parquet"))) == 1
+    assert "repair" in err and len(list((stopped / "discarded").glob("*/part-000004.parquet"))) == 1
     assert_tables_equal(read_parquet(stopped / "timeseries.parquet"), reference)
 
 
@@ -175,8 +190,8 @@ def test_bad_part_named_before_integrating(stopped, fault, capsys):
         k = len(b) // 2
         p.write_bytes(b[:k] + bytes([b[k] ^ 0xFF]) + b[k + 1:])
         want = "altered"
-    else:  # a valid part file of another chunk in its place (same size): checksum differs
-        p.write_bytes((stopped / "parts" / "part-000001.parquet").read_bytes())
+    else:  # a valid part file of other chunks (as many rows) in its place: size or checksum differs
+        p.write_bytes((stopped / "parts" / "part-000000.parquet").read_bytes())
         want = "altered"
     before = snapshot(stopped)
     assert main(["run", "--resume", str(stopped), "--quiet"]) == 2
@@ -189,12 +204,72 @@ def test_part_lost_during_run_detected_before_consolidating(tmp_path):
     d = tmp_path / "run"
 
     def lose_part(info):
-        if info.index == 3:
-            (d / "parts" / "part-000001.parquet").unlink()
+        if info.index == 3:                 # part-000002 (chunks 2-3) was just written
+            (d / "parts" / "part-000000.parquet").unlink()
 
-    with pytest.raises(integrity.PartError, match="part-000001.parquet is missing"):
+    with pytest.raises(integrity.PartError, match="part-000000.parquet is missing"):
         run_scenario(short(), out_dir=d, callback=lose_part)
     assert not (d / "timeseries.parquet").exists()           # no consolidated file with a gap
+
+
+def test_manifest_tiles_the_chunks(tmp_path, reference):
+    """Each manifest entry records its chunk range, rows, times and the state after its last chunk;
+    together they tile [0, n_chunks) and hold exactly the run's samples."""
+    d = tmp_path / "run"
+    run_scenario(short(), out_dir=d)
+    entries = integrity.verify_parts(d, 7)
+    assert [(e["first_chunk"], e["last_chunk"], e["rows"]) for e in entries] == \
+        [(0, 1, 16), (2, 3, 16), (4, 5, 16), (6, 6, 1)]
+    t = reference["t_s"]
+    assert [float.fromhex(e["t_first_s"]) for e in entries] == [t[0], t[16], t[32], t[48]]
+    assert [float.fromhex(e["t_last_s"]) for e in entries] == [t[15], t[31], t[47], t[48]]
+    ck = json.loads((d / "checkpoint.json").read_text())
+    assert entries[-1]["state"] == ck["state"]              # the final state is the last part's
+
+
+def test_gap_in_the_parts_refused_then_repair(stopped, reference):
+    """A part and its manifest entry both gone: chunks 2-3 are held by no part."""
+    (stopped / "parts" / "part-000002.parquet").unlink()
+    (stopped / "parts" / "part-000002.json").unlink()
+    before = snapshot(stopped)
+    rc, out, err = cli("run", "--resume", stopped, "--quiet")
+    assert rc == 2, err
+    assert "part-000002.parquet is missing" in err and "chunks 2..3" in err and "gap" in err and "--repair" in err
+    assert snapshot(stopped) == before
+    rc, out, err = cli("run", "--resume", stopped, "--repair", "--quiet")
+    assert rc == 0, err
+    assert len(list((stopped / "discarded").glob("*/part-000004.parquet"))) == 1
+    assert_tables_equal(read_parquet(stopped / "timeseries.parquet"), reference)
+
+
+def test_part_after_the_checkpoint_is_replaced(stopped, reference):
+    """A run killed between a part (and its manifest entry) and the checkpoint: the part starts at
+    the checkpoint's next chunk, is not part of the run, and the resume writes those chunks again."""
+    src = stopped / "parts"
+    (src / "part-000005.parquet").write_bytes(b"not a part of this run")
+    side = json.loads((src / "part-000004.json").read_text())
+    side.update(index=5, first_chunk=5, last_chunk=6, file="part-000005.parquet")
+    (src / "part-000005.json").write_text(json.dumps(side))
+    assert main(["run", "--resume", str(stopped), "--quiet"]) == 0
+    assert_tables_equal(read_parquet(stopped / "timeseries.parquet"), reference)
+    assert [(e["first_chunk"], e["last_chunk"]) for e in integrity.verify_parts(stopped, 7)] == \
+        [(0, 1), (2, 3), (4, 4), (5, 6)]
+
+
+def test_overlapping_parts_refused(stopped, capsys):
+    """A stray part starting inside another part's chunk range (two parts would hold chunk 3)."""
+    src = stopped / "parts"
+    import shutil
+
+    shutil.copy(src / "part-000002.parquet", src / "part-000003.parquet")
+    side = json.loads((src / "part-000002.json").read_text())
+    side.update(index=3, first_chunk=3, last_chunk=3, file="part-000003.parquet")
+    (src / "part-000003.json").write_text(json.dumps(side))
+    before = snapshot(stopped)
+    assert main(["run", "--resume", str(stopped), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "part-000003 overlaps part-000002.parquet" in err and "--repair" in err
+    assert snapshot(stopped) == before
 
 
 # ------------------------------------------------------------------------------------- item 3
@@ -240,7 +315,7 @@ def test_corrupt_checkpoint_is_exit_2_and_changes_nothing(stopped, kind):
 
 def test_corrupt_checkpoint_repaired_bit_identical(stopped, reference):
     ck = json.loads((stopped / "checkpoint.json").read_text())
-    ck["state"]["y"]["array"][0] = float(1.0).hex()         # finite but wrong: differs from part-000002's state
+    ck["state"]["y"]["array"][0] = float(1.0).hex()         # finite but wrong: differs from part-000004's state
     (stopped / "checkpoint.json").write_text(json.dumps(ck))
     assert main(["run", "--resume", str(stopped), "--quiet"]) == 2
     assert main(["run", "--resume", str(stopped), "--repair", "--quiet"]) == 0
@@ -389,27 +464,30 @@ _ENOSPC_WRAPPER = r"""
 import errno, os, sys
 import fidelity.output as o, fidelity.run as r
 from fidelity.cli import main
+r.PART_ROWS = 16   # parts of 2 chunks, as in-process here
 n = {"left": int(os.environ["FAIL_AFTER"])}
 real = o.write_parquet_atomic
-def full(path, table):
+def full(path, table, **options):
     if n["left"] <= 0:
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
     n["left"] -= 1
-    return real(path, table)
+    return real(path, table, **options)
 o.write_parquet_atomic = r.write_parquet_atomic = full
 sys.exit(main(sys.argv[1:]))
 """
 
 
 def test_disk_full_exit_3_parts_valid_then_resume(tmp_path, reference):
-    """ENOSPC from the writer after 4 parts (the disk stays full, so the consolidation fails too)."""
+    """ENOSPC from the part writer after 3 parts (chunks 0-5; the disk stays full, so writing the
+    buffered last chunk at the end fails too, and timeseries.parquet is not finished)."""
     d = tmp_path / "run"
     w = tmp_path / "enospc.py"
     w.write_text(_ENOSPC_WRAPPER)
     p = subprocess.run([sys.executable, str(w), "run", "didymos-stable", *SHORT_ARGS, "--out", str(d), "--quiet"],
-                       capture_output=True, text=True, cwd=ROOT, env=dict(os.environ, FAIL_AFTER="4"), timeout=300)
+                       capture_output=True, text=True, cwd=ROOT, env=dict(os.environ, FAIL_AFTER="3"), timeout=300)
     assert p.returncode == 3, p.stderr
-    assert "disk full" in p.stderr and "4 part(s)" in p.stderr and "valid (verified)" in p.stderr
+    assert "disk full" in p.stderr and "3 part(s)" in p.stderr and "valid (verified)" in p.stderr
+    assert not (d / "timeseries.parquet").exists()
     assert "--resume" in p.stderr and "Traceback" not in p.stderr
     rc, out, err = cli("run", "--resume", d, "--quiet")
     assert rc == 0, err
