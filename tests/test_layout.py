@@ -18,10 +18,10 @@ KERNEL_ALLOWED = {"numpy", "numba", "math"}
 KERNEL_EXCEPTIONS = {"dop853.py": {"scipy.integrate._ivp.dop853_coefficients", "scipy.integrate._ivp",
                                    "scipy.integrate", "scipy"}}
 RESTRICTED = {  # top-level module -> files (relative to ROOT) allowed to import it
-    "mcap": ("fidelity/record.py",),
-    "rerun": ("fidelity/record.py",),
-    "foxglove": ("fidelity/record.py",),
-    "mcap_protobuf": ("fidelity/record.py",),
+    "mcap": ("fidelity/record/",),
+    "rerun": ("fidelity/record/",),
+    "foxglove": ("fidelity/record/",),
+    "mcap_protobuf": ("fidelity/record/",),
     "matplotlib": ("comparisons/",),
     "dask": ("comparisons/sweep.py",),
     "distributed": ("comparisons/sweep.py",),
