@@ -45,14 +45,15 @@ def register_compare(subparsers) -> None:
     p.add_argument("--initial-from", choices=("hifi", "simple", "each"), default="hifi",
                    help="model whose equilibrium (+ impact) is the common initial state (default hifi); "
                         "'each': every model from its own equilibrium + the same impact (the paper's set-up)")
-    p.add_argument("--mcap-compression", choices=("none", "lz4", "zstd"), default="none",
-                   help="MCAP chunk compression (default none: cheapest to write, see bench/bench_compare.py)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    from fidelity.cli import add_recording_options
+
+    add_recording_options(p)
     p.set_defaults(func=_cmd_compare)
 
 
 def _cmd_compare(args) -> int:
-    from fidelity.cli import _scenario_from_args
+    from fidelity.cli import _scenario_from_args, recording_plan
     from fidelity.run import ProgressBar
 
     from .compare import run_compare
@@ -72,7 +73,8 @@ def _cmd_compare(args) -> int:
     try:
         res = run_compare(scenario, out, mcap=not args.no_mcap, rrd=not args.no_rrd, initial_from=args.initial_from,
                           progress_factory=factory,
-                          mcap_compression=None if args.mcap_compression == "none" else args.mcap_compression)
+                          mcap_compression=None if args.mcap_compression == "none" else args.mcap_compression,
+                          record_plan=recording_plan(args, scenario))
     except KeyboardInterrupt:
         print(f"fidelity compare: interrupted; recordings closed and readable in {out} "
               f"(every sample so far)", file=sys.stderr)
@@ -100,5 +102,6 @@ def _print_files(out: Path, res) -> None:
     if (out / "compare.rrd").exists():
         lines.append(f"  Rerun       : rerun {out / 'compare.rrd'}")
     if (out / "compare.mcap").exists():
-        lines.append(f"  Foxglove    : open {out / 'compare.mcap'} in Foxglove (app.foxglove.dev or desktop)")
+        lines.append(f"  Foxglove    : open {out / 'compare.mcap'} in Foxglove, import the layout "
+                     f"{out / 'compare.foxglove.json'}")
     print("\n".join(lines))

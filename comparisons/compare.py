@@ -22,7 +22,8 @@ both models are integrated from it with the same integrator settings and output 
 
 Files in ``out_dir``
 --------------------
-``compare.mcap`` (Foxglove: ``/simple/*``, ``/hifi/*`` state/tf/scene; differences are in the .rrd),
+``compare.mcap`` (Foxglove: ``/simple/*``, ``/hifi/*`` state/envelope/tf/scene, ``/diff/state|envelope``)
+with its layout ``compare.foxglove.json``,
 ``compare.rrd`` (Rerun: subtrees ``/simple``, ``/hifi``, ``/diff``, ``/world``; blueprint inside and
 ``compare.rbl``), ``simple/`` and ``hifi/`` (each model's ``timeseries.parquet`` + ``summary.json``),
 ``energy.png``, ``euler.png``, ``differences.png``, ``libration_envelope.png``, ``report.md``,
@@ -32,6 +33,7 @@ Ctrl-C or a failure leaves complete, readable .mcap/.rrd files with every sample
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -137,7 +139,8 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
                 initial_from: str = "hifi", mcap: bool = True, rrd: bool = True, figures: bool = True,
                 progress_factory: Callable[[str], Any] | None = None, window_s: float | None = None,
                 thresholds_path=None, model_options: dict | None = None,
-                mcap_state_encoding: str = "protobuf", mcap_compression: str | None = None, chunk_hook: Callable[[str, Any], None] | None = None,
+                mcap_state_encoding: str = "protobuf", mcap_compression: str | None = "zstd",
+                record_plan=None, chunk_hook: Callable[[str, Any], None] | None = None,
                 write_parquet: bool = True) -> CompareResult:
     """Run ``models`` (two) on ``scenario`` from one initial state and write the comparison.
 
@@ -160,10 +163,12 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     model_options : extra ``build_model`` options for both models.
     mcap_state_encoding : ``"protobuf"`` (default; bit-exact, ~2x cheaper than ``"json"``, see
         bench/bench_compare.py) or ``"json"``.
-    mcap_compression : MCAP chunk compression, None (default), ``"lz4"`` or ``"zstd"``. Uncompressed
-        is the cheapest to write (5-yr stable case: 3.2 s vs 4.0 s lz4 and 5.3 s zstd for both models,
-        363 / 279 / 247 MB), which keeps recording within the 20 % budget; ``mcap compress`` can
-        compress the file afterwards.
+    mcap_compression : MCAP chunk compression, ``"zstd"`` (default), ``"lz4"`` or None. The recordings
+        hold the envelope of the whole run plus full-rate windows (``record_plan``), so compression
+        costs little (bench/bench_compare.py).
+    record_plan : fidelity.record.RecordingPlan, optional
+        What the recordings hold (default: envelope per ``run.envelope_window_s`` over the whole run,
+        full rate in the first and last 10 days, epoch = the DART impact; fidelity/record/plan.py).
     chunk_hook : ``hook(label, ChunkInfo)`` after every chunk (tests: interruption).
     write_parquet : also write each model's ``timeseries.parquet`` + ``summary.json`` into
         ``out_dir/<label>/``.
@@ -205,18 +210,24 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
             "run_id": f"compare-{scenario.name}-{scenario.fingerprint()[:12]}"}
 
     files: dict[str, str] = {}
-    recs = []
-    from fidelity.record import McapRecorder, MultiRecorder, RerunRecorder
+    from fidelity.record import RecordingPlan, open_recording, parse_epoch
 
-    if mcap:
-        files["mcap"] = str(out / "compare.mcap")
-        recs.append(McapRecorder(out / "compare.mcap", meta, state_encoding=mcap_state_encoding,
-                                 compression=mcap_compression))
-    rrd_rec = None
-    if rrd:
-        files["rrd"] = str(out / "compare.rrd")
-        rrd_rec = RerunRecorder(out / "compare.rrd", meta, models=labels)
-        recs.append(rrd_rec)
+    if record_plan is None:
+        from fidelity.envelope import DEFAULT_ENVELOPE_WINDOW_S
+
+        record_plan = RecordingPlan.for_run(scenario.run.duration_s, getattr(scenario.run, "envelope_window_s", None)
+                                            or DEFAULT_ENVELOPE_WINDOW_S, epoch_ns=parse_epoch(None))
+    multi = None
+    if mcap or rrd:
+        files.update({"mcap": str(out / "compare.mcap"), "mcap_layout": str(out / "compare.foxglove.json")}
+                     if mcap else {})
+        if rrd:
+            files["rrd"] = str(out / "compare.rrd")
+        multi = open_recording(mcap=out / "compare.mcap" if mcap else None, rrd=out / "compare.rrd" if rrd else None,
+                               models=labels, plan=record_plan, metadata=meta, compression=mcap_compression,
+                               state_encoding=mcap_state_encoding,
+                               recording_name=f"compare {scenario.name} {labels[0]} vs {labels[1]} "
+                                              f"{scenario.run.duration_s / 31557600.0:.3g} yr")
     rec_time = [0.0]
 
     class _Timed:
@@ -239,14 +250,12 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     results: dict[str, RunResult] = {}
     status = "completed"
     diffed = [0]
-    multi = MultiRecorder(recs)
     interrupted: BaseException | None = None
-    with multi:
-        rec = _Timed(multi) if recs else None
-        # differences go to the Rerun file only (/diff subtree): the MCAP file holds both models'
-        # channels, and Foxglove plots differences of two topics itself; a JSON /diff/state channel
-        # would cost ~25 % of the recording time (bench/bench_compare.py)
-        diff_rec = _Timed(rrd_rec) if rrd_rec is not None else None
+    with (multi if multi is not None else contextlib.nullcontext()):
+        rec = _Timed(multi) if multi is not None else None
+        # differences (hifi - simple) go to both files: Rerun /diff, MCAP /diff/state (full-rate
+        # windows) and the /diff envelope over the whole run
+        diff_rec = rec
 
         def log_diffs(tb_b: dict, k0: int, n: int) -> None:
             tb_a = results[labels[0]].table
@@ -293,7 +302,8 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
                                                                              n_common - k0, from_full=True))
         except KeyboardInterrupt as exc:
             status, interrupted = "interrupted", exc
-            multi.close(f"interrupted: {type(exc).__name__}")  # run_end records the interruption
+            if multi is not None:
+                multi.close(f"interrupted: {type(exc).__name__}")  # run_end records the interruption
     record_time = rec_time[0]
 
     wall = time.monotonic() - t_wall0

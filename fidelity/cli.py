@@ -48,7 +48,37 @@ def _add_run(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar and no printed summary")
     p.add_argument("--mcap", metavar="FILE", help="also record the run as MCAP (Foxglove), streamed per chunk")
     p.add_argument("--rrd", metavar="FILE", help="also record the run as a Rerun recording (.rrd), streamed per chunk")
+    add_recording_options(p)
     p.set_defaults(func=_cmd_run)
+
+
+def add_recording_options(p) -> None:
+    """Options of the --mcap/--rrd recordings (shared with ``fidelity compare``; fidelity/record/plan.py)."""
+    p.add_argument("--mcap-compression", choices=("zstd", "lz4", "none"), default="zstd",
+                   help="MCAP chunk compression (default zstd)")
+    p.add_argument("--full-rate-days", default="10", metavar="D|FIRST,LAST|all",
+                   help="record every sample of the first and last D days (default 10), FIRST,LAST days, or 'all'; "
+                        "the whole run is recorded as an envelope (min/max per run.envelope_window_s)")
+    p.add_argument("--epoch", default=None, metavar="ISO-TIME",
+                   help="calendar time of t = 0 for the MCAP time axis (default 2022-09-26T23:14:24Z, the DART "
+                        "impact; 'unix' for 1970-01-01)")
+
+
+def recording_plan(args, scenario):
+    """The RecordingPlan of the --mcap/--rrd options (bad values are ConfigErrors naming the option)."""
+    from fidelity.envelope import DEFAULT_ENVELOPE_WINDOW_S
+    from fidelity.record import RecordError, RecordingPlan, parse_epoch, parse_full_rate_days
+
+    try:
+        days = parse_full_rate_days(args.full_rate_days)
+    except RecordError as exc:
+        raise ConfigError("full-rate-days", str(exc)) from None
+    try:
+        epoch = parse_epoch(args.epoch)
+    except RecordError as exc:
+        raise ConfigError("epoch", str(exc)) from None
+    window = getattr(scenario.run, "envelope_window_s", None) or DEFAULT_ENVELOPE_WINDOW_S
+    return RecordingPlan.for_run(scenario.run.duration_s, window, days, epoch)
 
 
 def _add_scenarios(sub) -> None:
@@ -171,22 +201,21 @@ def _cmd_run(args) -> int:
             raise ConfigError("resume", "--mcap/--rrd record a run from its start; they cannot be used with --resume")
         res = resume_run(args.resume, progress=progress)
     elif args.mcap or args.rrd:
-        from fidelity.record import McapRecorder, MultiRecorder, RerunRecorder
+        from fidelity.record import open_recording
 
         scenario = _scenario_from_args(args)
-        meta = {"scenario": scenario.name, "model": args.model, "fingerprint": scenario.fingerprint(),
-                "source": scenario.source}
-        recs = []
+        meta = {"kind": "fidelity run", "scenario": scenario.name, "model": args.model,
+                "fingerprint": scenario.fingerprint(), "source": scenario.source,
+                "duration_s": scenario.run.duration_s}
         for flag, path in (("mcap", args.mcap), ("rrd", args.rrd)):
-            if path is None:
-                continue
-            if not Path(path).parent.is_dir():
+            if path is not None and not Path(path).parent.is_dir():
                 raise ConfigError(flag, f"directory of '{path}' does not exist")
-            # protobuf state: bit-exact and ~2x cheaper than JSON (fidelity/record.py, bench_record.py)
-            # uncompressed: cheapest to write (bench/bench_compare.py); `mcap compress` can shrink it later
-            recs.append(McapRecorder(path, meta, state_encoding="protobuf", compression=None) if flag == "mcap"
-                        else RerunRecorder(path, meta, models=(args.model,)))
-        with MultiRecorder(recs) as rec:
+        plan = recording_plan(args, scenario)
+        # protobuf state: bit-exact and ~2x cheaper than JSON (bench/bench_record.py)
+        with open_recording(mcap=args.mcap, rrd=args.rrd, models=(args.model,), plan=plan, metadata=meta,
+                            compression=None if args.mcap_compression == "none" else args.mcap_compression,
+                            recording_name=f"run {scenario.name} {args.model} "
+                                           f"{scenario.run.duration_s / YEAR_S:.3g} yr") as rec:
             res = run_scenario(scenario, model=args.model, out_dir=args.out, progress=progress, recorder=rec)
     else:
         scenario = _scenario_from_args(args)
@@ -196,7 +225,8 @@ def _cmd_run(args) -> int:
     if not args.quiet:
         _print_summary(res)
         if getattr(args, "mcap", None):
-            print(f"recording     : {args.mcap}  (Foxglove: open the file)")
+            print(f"recording     : {args.mcap}  (Foxglove: open the file, import the layout "
+                  f"{Path(args.mcap).with_suffix('.foxglove.json')})")
         if getattr(args, "rrd", None):
             print(f"                {args.rrd}  (rerun {args.rrd})")
     if res.status == "failed":

@@ -87,6 +87,9 @@ from .encode import _json_rows, _proto_rows, _proto_schema
 from .mcap_sink import McapRecorder
 from .readers import read_mcap_metadata, read_mcap_table, read_rrd_scalars
 from .rerun_sink import RerunRecorder
+from .plan import RecordingPlan, parse_epoch, parse_full_rate_days
+from .session import WindowedRecorder, open_recording
+from .foxglove_layout import foxglove_layout, write_foxglove_layout
 
 __all__ = [
     "COLUMN_INFO",
@@ -96,6 +99,13 @@ __all__ = [
     "RecordError",
     "Recorder",
     "RerunRecorder",
+    "RecordingPlan",
+    "WindowedRecorder",
+    "foxglove_layout",
+    "open_recording",
+    "parse_epoch",
+    "parse_full_rate_days",
+    "write_foxglove_layout",
     "quat_wxyz_to_xyzw",
     "read_mcap_metadata",
     "read_mcap_table",

@@ -92,6 +92,20 @@ class _FileRecorder:
                               f"{sorted(set(names) - set(known))}")
         return t, cols, self._columns[key]
 
+    def _prepare_envelope(self, model: str, env: Mapping[str, Any]) -> tuple[np.ndarray, dict]:
+        """Validate an envelope table (``t_mid_s`` increasing, after the previous one; every column
+        the same length); return (t_mid [s], float64 columns without t_mid_s)."""
+        self._require_open()
+        if not isinstance(env, Mapping) or "t_mid_s" not in env:
+            raise RecordError(f"write_envelope({model!r}): envelope must be a mapping with 't_mid_s'")
+        key = f"{model}:envelope"
+        t, cols = _check_batch(env["t_mid_s"], {k: v for k, v in env.items() if k != "t_mid_s"},
+                               what=f"write_envelope({model!r})", strict_names=False, last_t=self._last_t.get(key))
+        known = self._columns.setdefault(key, tuple(cols))
+        if set(known) != set(cols):
+            raise RecordError(f"write_envelope({model!r}): column set changed")
+        return t, {k: cols[k] for k in known}
+
     def _done(self, key: str, t: np.ndarray) -> None:
         self._last_t[key] = float(t[-1])
         self._count[key] = self._count.get(key, 0) + int(t.size)
@@ -146,6 +160,18 @@ class MultiRecorder:
     def log_differences(self, t, columns) -> None:
         for r in self.recorders:
             r.log_differences(t, columns)
+
+    def write_envelope(self, model, envelope) -> None:
+        """Forward an envelope table to every sink that records envelopes."""
+        for r in self.recorders:
+            if hasattr(r, "write_envelope"):
+                r.write_envelope(model, envelope)
+
+    def write_poses(self, model, t, columns) -> None:
+        """Forward body poses (no scalar series) to every sink that records poses."""
+        for r in self.recorders:
+            if hasattr(r, "write_poses"):
+                r.write_poses(model, t, columns)
 
     def close(self, status: str = "complete") -> None:
         first: BaseException | None = None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 from dataclasses import dataclass
@@ -81,6 +82,36 @@ COLUMN_INFO: dict[str, ColumnInfo] = {
     **_quat("qB_", "secondary"),
     **_vec("wB_", "", "rad/s", "secondary angular velocity", "B body frame"),
 }
+#: Derived presentation columns the recording session (:mod:`fidelity.record.session`) adds to
+#: every batch, so viewers plot readable quantities without formulas: angles in degrees and energy
+#: changes since the first recorded sample (t = 0), which show the dissipation that the absolute
+#: totals (dominated by the primary's spin energy, ~1e8 J) hide. Not physics: unit changes and
+#: differences of recorded columns only.
+ANGLE_COLUMNS = ("roll_rad", "pitch_rad", "yaw_rad", "libration_rad", "libration_signed_rad")
+CHANGE_COLUMNS = ("energy_orbit_J", "energy_secondary_J", "energy_free_J", "energy_total_J")
+DERIVED_INFO: dict[str, ColumnInfo] = {
+    **{c[:-4] + "_deg": ColumnInfo("deg", f"{COLUMN_INFO[c].description}, in degrees", None)
+       for c in ANGLE_COLUMNS},
+    **{c[:-2] + "_change_J": ColumnInfo("J", f"{COLUMN_INFO[c].description}, change since t = 0",
+                                        "energy_change/" + COLUMN_INFO[c].rerun_path.split("/")[-1])
+       for c in CHANGE_COLUMNS},
+}
+RAD_TO_DEG = 180.0 / math.pi
+
+
+def derived_columns(cols: Mapping[str, np.ndarray], ref: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """The :data:`DERIVED_INFO` columns of a batch: ``<angle>_deg`` = degrees of each angle
+    column present, ``<energy>_change_J`` = value - ``ref[<energy>]`` (the value at t = 0) [J]."""
+    out = {}
+    for c in ANGLE_COLUMNS:
+        if c in cols:
+            out[c[:-4] + "_deg"] = np.asarray(cols[c], dtype=np.float64) * RAD_TO_DEG
+    for c in CHANGE_COLUMNS:
+        if c in cols and c in ref:
+            out[c[:-2] + "_change_J"] = np.asarray(cols[c], dtype=np.float64) - ref[c]
+    return out
+
+
 _POSE_COLUMNS = ("rx_m", "ry_m", "rz_m", "qA_w", "qA_x", "qA_y", "qA_z",
                  "qB_w", "qB_x", "qB_y", "qB_z")
 _MODEL_RE = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
@@ -91,10 +122,10 @@ _FALLBACK_COLORS = [(44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)
 
 
 def _unit_of(key: str) -> str:
-    info = COLUMN_INFO.get(key)
+    info = COLUMN_INFO.get(key) or DERIVED_INFO.get(key)
     if info is not None:
         return info.unit
-    for suffix, unit in (("_m_s", "m/s"), ("_rad", "rad"), ("_J", "J"), ("_m", "m"), ("_s", "s")):
+    for suffix, unit in (("_m_s", "m/s"), ("_rad", "rad"), ("_deg", "deg"), ("_J", "J"), ("_m", "m"), ("_s", "s")):
         if key.endswith(suffix):
             return unit
     return "1"
@@ -159,7 +190,7 @@ def _check_batch(t: Any, columns: Mapping[str, Any], *, what: str, strict_names:
     for name, arr in columns.items():
         if not isinstance(name, str) or not _KEY_RE.match(name):
             raise RecordError(f"{what}: column name {name!r} is not an identifier")
-        if strict_names and name not in COLUMN_INFO:
+        if strict_names and name not in COLUMN_INFO and name not in DERIVED_INFO:
             raise RecordError(f"{what}: column {name!r} is not an output-contract column "
                               f"(DESIGN.md 'Output contract')")
         a = np.ascontiguousarray(arr, dtype=np.float64)
@@ -199,7 +230,8 @@ def _metadata_strings(metadata: Mapping[str, Any] | None) -> dict[str, str]:
         "package_version": __version__,
         "quaternion_convention": "scalar-first (w,x,y,z) in columns; R(q) maps body to N "
                                  "components; xyzw in Foxglove/Rerun transforms",
-        "time_convention": "log_time = publish_time = simulation time [ns]",
+        "time_convention": "log_time = publish_time = epoch_ns + simulation time [ns]; field t_s = "
+                           "simulation time [s] since t = 0 (right after the impact)",
     }
     if metadata is None:
         metadata = {}

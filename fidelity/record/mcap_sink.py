@@ -25,6 +25,10 @@ class McapRecorder(_FileRecorder):
         JSON-encoded. Written as the MCAP Metadata record ``run``.
     compression : {"zstd", "lz4", None}
         Chunk compression (default zstd, level 1, single-threaded).
+    epoch_ns : int
+        Calendar time of t = 0 [ns since 1970-01-01 UTC]; every message's log/publish time is
+        ``epoch_ns + round(t_s * 1e9)`` (default 0: the file "starts" on 1970-01-01). The
+        ``t_s`` field of every message stays the simulation time.
     state_encoding : {"json", "protobuf"}
         ``/<model>/state`` encoding. "json" (default): jsonschema/json, human-readable, units
         in the schema descriptions, values as shortest round-trip decimals (exact); costs
@@ -35,7 +39,7 @@ class McapRecorder(_FileRecorder):
     """
 
     def __init__(self, path: str | os.PathLike, metadata: Mapping[str, Any] | None = None, *,
-                 compression: str | None = "zstd", state_encoding: str = "json"):
+                 compression: str | None = "zstd", state_encoding: str = "json", epoch_ns: int = 0):
         super().__init__(path, metadata)
         if compression not in ("zstd", "lz4", None):
             raise RecordError(f"compression must be 'zstd', 'lz4' or None, got {compression!r}")
@@ -43,6 +47,10 @@ class McapRecorder(_FileRecorder):
             raise RecordError(f"state_encoding must be 'json' or 'protobuf', got "
                               f"{state_encoding!r}")
         self.compression = compression
+        if not isinstance(epoch_ns, (int, np.integer)) or epoch_ns < 0:
+            raise RecordError(f"epoch_ns must be an integer >= 0, got {epoch_ns!r}")
+        self.epoch_ns = int(epoch_ns)
+        self.metadata["epoch_ns"] = str(self.epoch_ns)
         self.state_encoding = state_encoding
         self._channels: dict[str, Any] = {}
 
@@ -81,47 +89,89 @@ class McapRecorder(_FileRecorder):
             message_encoding="json", context=self._ctx,
             metadata={"model": model, "units": "SI"})
 
-    def _state_channel(self, topic: str, names, model: str):
+    def _state_channel(self, topic: str, names, model: str, message: str = "ModelState",
+                       diff: bool = False):
         import foxglove
 
+        title = f"fidelity.{message}"
         if self.state_encoding == "json":
-            return self._json_channel(topic, "fidelity.ModelState", names, False, model)
+            return self._json_channel(topic, title, names, diff, model)
         return foxglove.Channel(
-            topic, schema=foxglove.Schema(name="fidelity.ModelState", encoding="protobuf",
-                                          data=_proto_schema("ModelState", names)),
+            topic, schema=foxglove.Schema(name=title, encoding="protobuf",
+                                          data=_proto_schema(message, names)),
             message_encoding="protobuf", context=self._ctx,
             metadata={"model": model, "units": "SI",
-                      "json_schema": _json_schema("fidelity.ModelState", names, False).decode()})
+                      "json_schema": _json_schema(title, names, diff).decode()})
+
+    def _rows(self, names, t, cols) -> list[bytes]:
+        return (_json_rows(names, t, cols) if self.state_encoding == "json"
+                else _proto_rows(names, t, cols))
+
+    def _ns(self, t: np.ndarray) -> np.ndarray:
+        return _time_ns(t) + self.epoch_ns
 
     def write_batch(self, model: str, t, columns) -> None:
-        """Append one batch of samples of ``model`` (contract columns, SI, times in s)."""
-        import foxglove
-
+        """Append one batch of samples of ``model`` (contract columns, SI, times in s) to
+        ``/<model>/state`` and the two body frames to ``/<model>/tf``."""
         _check_model(model)
         t, cols, names = self._prepare(model, t, columns, strict=True,
                                        what=f"write_batch({model!r})")
         r, qa, qb = _poses(cols)
         topic = f"/{model}/state"
         state = self._channel(topic, lambda: self._state_channel(topic, names, model))
+        ns = self._ns(t)
+        nsl = ns.tolist()
+        log = state.log
+        for i, row in enumerate(self._rows(names, t, cols)):
+            log(row, log_time=nsl[i])
+        self._log_tf(model, ns, r, qa, qb)
+        self._writer.flush()
+        self._done(model, t)
+
+    def _log_tf(self, model: str, ns: np.ndarray, r, qa, qb) -> None:
+        import foxglove
+
         tf = self._channel(f"/{model}/tf", lambda: foxglove.Channel(
             f"/{model}/tf", schema=self._tf_schema, message_encoding="protobuf",
             context=self._ctx, metadata={"model": model, "units": "SI"}))
-        ns = _time_ns(t)
-        rows = (_json_rows(names, t, cols) if self.state_encoding == "json"
-                else _proto_rows(names, t, cols))
-        nsl = ns.tolist()
-        log = state.log
-        for i, row in enumerate(rows):
-            log(row, log_time=nsl[i])
-        zeros = np.zeros_like(r)
-        pa_msgs = self._tf_bytes(ns, zeros, qa, "world", f"{model}/primary")
+        pa_msgs = self._tf_bytes(ns, np.zeros_like(r), qa, "world", f"{model}/primary")
         pb_msgs = self._tf_bytes(ns, r, qb, "world", f"{model}/secondary")
         log = tf.log
-        for i in range(len(nsl)):
-            log(pa_msgs[i], log_time=nsl[i])
-            log(pb_msgs[i], log_time=nsl[i])
+        for i, n in enumerate(ns.tolist()):
+            log(pa_msgs[i], log_time=n)
+            log(pb_msgs[i], log_time=n)
+
+    def write_poses(self, model: str, t, columns) -> None:
+        """Append body poses only (``/<model>/tf``; columns rx_m.. qB_z), e.g. one per envelope
+        window outside the full-rate windows (:mod:`fidelity.record.session`)."""
+        _check_model(model)
+        key = f"{model}:pose"
+        self._require_open()
+        from .columns import _check_batch
+
+        t, cols = _check_batch(t, columns, what=f"write_poses({model!r})", strict_names=True,
+                               last_t=self._last_t.get(key))
+        r, qa, qb = _poses(cols)
+        self._log_tf(model, self._ns(t), r, qa, qb)
         self._writer.flush()
-        self._done(model, t)
+        self._last_t[key] = float(t[-1])
+
+    def write_envelope(self, model: str, envelope) -> None:
+        """Append envelope windows (``t_mid_s`` + ``<c>_min/_max/_mean`` ...) to
+        ``/<model>/envelope`` (schema ``fidelity.Envelope``; log time = window middle)."""
+        key = model if model == "diff" else _check_model(model)
+        t, cols = self._prepare_envelope(key, envelope)
+        names = tuple(cols)
+        topic = f"/{key}/envelope"
+        ch = self._channel(topic, lambda: self._state_channel(topic, names, key, "Envelope",
+                                                              diff=key == "diff"))
+        nsl = self._ns(t).tolist()
+        log = ch.log
+        for i, row in enumerate(self._rows(names, t, cols)):
+            log(row, log_time=nsl[i])
+        self._writer.flush()
+        self._last_t[f"{key}:envelope"] = float(t[-1])
+        self._count[f"{key}_envelope"] = self._count.get(f"{key}_envelope", 0) + int(t.size)
 
     @staticmethod
     def _tf_bytes(ns, tr, q, parent: str, child: str) -> list[bytes]:
@@ -134,7 +184,7 @@ class McapRecorder(_FileRecorder):
 
     def set_meshes(self, model: str, primary, secondary) -> None:
         """Log the two body meshes (vertices [m] in the body frame, triangle indices) once,
-        as a ``foxglove.SceneUpdate`` on ``/<model>/scene`` at log time 0."""
+        as a ``foxglove.SceneUpdate`` on ``/<model>/scene`` at t = 0."""
         from foxglove.channels import SceneUpdateChannel
         from foxglove.messages import (Color, Point3, Pose, Quaternion, SceneEntity, SceneUpdate,
                                        Timestamp, TriangleListPrimitive, Vector3)
@@ -160,7 +210,7 @@ class McapRecorder(_FileRecorder):
                 id=f"{model}/{which}", frame_locked=True, triangles=[prim]))
         ch = self._channel(f"/{model}/scene", lambda: SceneUpdateChannel(
             f"/{model}/scene", context=self._ctx, metadata={"model": model, "units": "SI"}))
-        ch.log(SceneUpdate(entities=entities), log_time=0)
+        ch.log(SceneUpdate(entities=entities), log_time=self.epoch_ns)
         self._writer.flush()
         self._meshes_set.add(model)
 
@@ -169,10 +219,10 @@ class McapRecorder(_FileRecorder):
         ``/diff/state``."""
         t, cols, names = self._prepare("diff", t, columns, strict=False,
                                        what="log_differences")
-        ch = self._channel("/diff/state", lambda: self._json_channel(
-            "/diff/state", "fidelity.ModelDifference", names, True, "diff"))
-        nsl = _time_ns(t).tolist()
-        for i, row in enumerate(_json_rows(names, t, cols)):
+        ch = self._channel("/diff/state", lambda: self._state_channel(
+            "/diff/state", names, "diff", "ModelDifference", diff=True))
+        nsl = self._ns(t).tolist()
+        for i, row in enumerate(self._rows(names, t, cols)):
             ch.log(row, log_time=nsl[i])
         self._writer.flush()
         self._done("diff", t)
