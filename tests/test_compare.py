@@ -20,7 +20,7 @@ from comparisons.cli import DEFAULT_SCENARIO
 from comparisons.compare import align, run_compare
 from fidelity.cli import main
 from fidelity.config import load_scenario
-from fidelity.record import read_mcap_metadata, read_mcap_table, read_rrd_scalars
+from fidelity.record import RAD_TO_DEG, read_mcap_metadata, read_mcap_table, read_rrd_scalars
 from fidelity.units import DAY_S, YEAR_S
 
 W_LIB = 2 * math.pi / (16.31 * 3600.0)  # small-amplitude libration frequency (note §F) [rad/s]
@@ -166,10 +166,10 @@ def test_short_compare_files(short_compare):
               "differences.png", "libration_envelope.png", "simple/timeseries.parquet", "hifi/summary.json"):
         assert (out / f).is_file(), f
     assert not list(out.glob("*.partial"))
-    # Rerun: both model subtrees and the differences, every sample, values in SI as in the tables
+    # Rerun: both model subtrees and the differences, every sample, values as in the tables (angles in deg)
     for lab in ("simple", "hifi"):
         yaw = read_rrd_scalars(out / "compare.rrd", f"/{lab}/euler/yaw")[f"/{lab}/euler/yaw"]
-        assert np.array_equal(yaw[0], res.t) and np.array_equal(yaw[1], res.tables[lab]["yaw_rad"])
+        assert np.array_equal(yaw[0], res.t) and np.array_equal(yaw[1], res.tables[lab]["yaw_rad"] * RAD_TO_DEG)
     d = read_rrd_scalars(out / "compare.rrd", "/diff/**")
     assert "/diff/euler/yaw" in d and d["/diff/euler/yaw"][0].size == n
     # MCAP: both models' state channels and the diff channel, every sample, bit-exact (protobuf)

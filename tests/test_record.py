@@ -356,6 +356,11 @@ def test_json_rows_nonfinite_are_null_and_exact():
 # Rerun read-back
 # ----------------------------------------------------------------------------------------------
 
+def _shown(key, values):
+    """What the Rerun sink stores: angles (unit rad) in degrees, the rest in SI as given."""
+    return values * R.RAD_TO_DEG if COLUMN_INFO[key].unit == "rad" else values
+
+
 def test_rrd_series_values_and_timeline(recorded, runs):
     _, rrd, n = recorded
     t, models, diff = runs
@@ -366,11 +371,12 @@ def test_rrd_series_values_and_timeline(recorded, runs):
         assert set(got) == set(expect)
         for ent, k in expect.items():
             ts, v = got[ent]
-            assert np.array_equal(v, c[k]), ent      # float64 stored as-is: exact
+            # float64 stored as-is (angles shown in degrees: the same product): exact
+            assert np.array_equal(v, _shown(k, c[k])), ent
             # sim_time is int64 ns: the float seconds are quantised to 1 ns
             assert np.max(np.abs(ts - t)) <= 1.01e-9, ent
     got = read_rrd_scalars(rrd, "/diff/**")
-    assert np.array_equal(got["/diff/euler/yaw"][1], diff["yaw_rad"])
+    assert np.array_equal(got["/diff/euler/yaw"][1], _shown("yaw_rad", diff["yaw_rad"]))
     assert np.array_equal(got["/diff/energy/free"][1], diff["energy_free_J"])
 
 
@@ -448,7 +454,7 @@ def test_interrupted_run_keeps_exactly_k_batches(tmp_path, runs, exc):
         assert np.array_equal(tab["roll_rad"], c["roll_rad"][:written])
         assert np.array_equal(tab["yaw_rad"], c["yaw_rad"][:written])
         ts, v = read_rrd_scalars(rrd, f"/{m}/euler/yaw")[f"/{m}/euler/yaw"]
-        assert np.array_equal(v, c["yaw_rad"][:written])
+        assert np.array_equal(v, _shown("yaw_rad", c["yaw_rad"][:written]))
     assert read_mcap_metadata(mc)["run_end"]["status"] == f"interrupted: {exc.__name__}"
     # the closed MCAP has a summary (seekable reader works), i.e. it was finalised
     assert _mcap_summary(mc).statistics.channel_message_counts
@@ -485,7 +491,7 @@ def test_hard_kill_leaves_only_readable_partial(tmp_path):
     tab = read_mcap_table(tmp_path / "k.mcap.partial", "/hifi/state")
     assert np.array_equal(tab["t_s"], t)          # both flushed batches survived the kill
     ts, v = read_rrd_scalars(tmp_path / "k.rrd.partial", "/hifi/euler/roll")["/hifi/euler/roll"]
-    assert np.array_equal(v, np.sin(t * 2))
+    assert np.array_equal(v, _shown("roll_rad", np.sin(t * 2)))
     assert read_mcap_metadata(tmp_path / "k.mcap.partial")["run"]["scenario"] == "kill"
 
 

@@ -82,10 +82,10 @@ from __future__ import annotations
 
 from .base import MultiRecorder, Recorder, _FileRecorder, _poses
 from .blueprint import rerun_blueprint
-from .columns import COLUMN_INFO, ColumnInfo, RecordError, quat_wxyz_to_xyzw
+from .columns import COLUMN_INFO, DERIVED_INFO, RAD_TO_DEG, ColumnInfo, RecordError, quat_wxyz_to_xyzw
 from .encode import _json_rows, _proto_rows, _proto_schema
 from .mcap_sink import McapRecorder
-from .readers import read_mcap_metadata, read_mcap_table, read_rrd_scalars
+from .readers import read_mcap_metadata, read_mcap_table, read_rrd_blueprint, read_rrd_scalars
 from .rerun_sink import RerunRecorder
 from .plan import RecordingPlan, parse_epoch, parse_full_rate_days
 from .session import WindowedRecorder, open_recording
@@ -109,6 +109,7 @@ __all__ = [
     "quat_wxyz_to_xyzw",
     "read_mcap_metadata",
     "read_mcap_table",
+    "read_rrd_blueprint",
     "read_rrd_scalars",
     "rerun_blueprint",
 ]

@@ -6,6 +6,7 @@ import json
 import math
 import os
 import warnings
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -112,7 +113,8 @@ def read_rrd_scalars(path: str | os.PathLike,
     Returns
     -------
     dict entity_path -> (t_s, values): ``sim_time`` in seconds (from int64 ns) and the
-    float64 values, sorted by time. Entities without a ``Scalars`` column are skipped.
+    float64 values, sorted by time: shape (n,) for one series, (n, k) for k series per row (the
+    envelopes' min, max). Entities without a ``Scalars`` column are skipped.
     """
     from rerun.chunk import RrdReader
 
@@ -129,9 +131,11 @@ def read_rrd_scalars(path: str | os.PathLike,
         ns = rb.column("sim_time").cast(pa.int64()).to_numpy(zero_copy_only=False)
         col = rb.column("Scalars:scalars")
         lens = pc.list_value_length(col).to_numpy(zero_copy_only=False)
-        if not np.all(lens == 1):
-            raise RecordError(f"entity {ch.entity_path}: expected one scalar per row")
+        if lens.size == 0 or not np.all(lens == lens[0]):
+            raise RecordError(f"entity {ch.entity_path}: expected the same number of scalars per row")
         vals = pc.list_flatten(col).to_numpy(zero_copy_only=False).astype(np.float64)
+        if lens[0] > 1:
+            vals = vals.reshape(-1, int(lens[0]))
         parts.setdefault(ch.entity_path, []).append((ns, vals))
     out = {}
     for ent, lst in parts.items():
@@ -141,3 +145,68 @@ def read_rrd_scalars(path: str | os.PathLike,
         out[ent] = (ns[order] / 1e9, v[order])
     return out
 
+
+
+def read_rrd_blueprint(path: str | os.PathLike) -> dict:
+    """The blueprint stored in an ``.rrd`` (or ``.rbl``) file, for checks of what a viewer opens.
+
+    Returns ``{"views": {view_id: {"class": "TimeSeries" | "3D" | ..., "name", "origin",
+    "contents": [entity query, ...], "view_range": None or (start_kind, start_s, end_kind, end_s),
+    "aggregation": None or the default ``SeriesLines`` aggregation policy name ("MinMax", ...)}},
+    "time_panel": {"timeline", "play_state" ("Paused" | "Playing" | "Following" | None)}}``.
+    Kinds are Rerun's time-range boundary kinds ("Absolute", "CursorRelative", "Infinite").
+    """
+    import rerun as rr
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    stores = reader.blueprints()
+    if not stores:
+        raise RecordError(f"{str(path)!r} holds no blueprint")
+    policies = {int(v.value): k for k, v in rr.components.AggregationPolicy.__members__.items()}
+    play = {int(v.value): k for k, v in rr.blueprint.components.PlayState.__members__.items()} \
+        if hasattr(rr.blueprint.components, "PlayState") else {}
+    views: dict[str, dict] = {}
+    panel: dict[str, Any] = {"timeline": None, "play_state": None}
+
+    def first(rb, name):
+        v = rb.column(name).to_pylist()[-1]
+        return v[0] if isinstance(v, list) and v else v
+
+    def boundary(u):
+        s = u[0]
+        names = {code: f.name for f, code in zip(u.type, u.type.type_codes)}
+        return names[s.type_code], (None if s.value is None or not s.value.is_valid else s.value.as_py() / 1e9)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        chunks = reader.stream(store=stores[0]).to_chunks()
+    for ch in chunks:
+        rb = ch.to_record_batch()
+        names = set(rb.schema.names)
+        parts = ch.entity_path.strip("/").split("/")
+        if parts[0] == "view" and len(parts) >= 2:
+            v = views.setdefault(parts[1], {"class": None, "name": None, "origin": None, "contents": [],
+                                            "view_range": None, "aggregation": None})
+            if "ViewBlueprint:class_identifier" in names:
+                v["class"] = first(rb, "ViewBlueprint:class_identifier")
+                v["name"] = first(rb, "ViewBlueprint:display_name") if "ViewBlueprint:display_name" in names \
+                    else None
+                v["origin"] = first(rb, "ViewBlueprint:space_origin") \
+                    if "ViewBlueprint:space_origin" in names else None
+            if "ViewContents:query" in names:
+                v["contents"] = list(rb.column("ViewContents:query").to_pylist()[-1])
+            if "TimeAxis:view_range" in names:
+                st = rb.column("TimeAxis:view_range").values
+                if len(st):
+                    (k0, s0), (k1, s1) = boundary(st.field("start")), boundary(st.field("end"))
+                    v["view_range"] = (k0, s0, k1, s1)
+            if "SeriesLines:aggregation_policy" in names:
+                v["aggregation"] = policies.get(int(first(rb, "SeriesLines:aggregation_policy")))
+        elif parts[0] == "time_panel":
+            if "TimePanelBlueprint:timeline" in names:
+                panel["timeline"] = first(rb, "TimePanelBlueprint:timeline")
+            if "TimePanelBlueprint:play_state" in names:
+                code = int(first(rb, "TimePanelBlueprint:play_state"))
+                panel["play_state"] = play.get(code, code)
+    return {"views": views, "time_panel": panel}
