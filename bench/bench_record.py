@@ -1,4 +1,16 @@
-"""Recording overhead of fidelity.record for a 5-year-like run.
+"""Recording overhead of fidelity.record: synthetic sinks, and real long runs with --mcap --rrd.
+
+Two modes.
+
+``--run-years Y`` (issue 9, item 3): ``fidelity run didymos-stable --model simple --years Y --out TMP``
+with and without ``--mcap --rrd`` (the defaults: envelope of the whole run + full-rate first/last
+10 days, zstd MCAP), interleaved, ``--repeats`` times, each in a fresh subprocess. It prints per run
+the wall time, the time spent inside the recorder calls (open, set_meshes, write_batch, close), the
+peak RSS and the recording sizes, then medians and the overhead = recorder time / rest of the run
+(robust on a shared machine) and the wall-time ratio. Budgets: overhead <= 20 %, 200-yr recordings
+<= 200 MB.
+
+Default mode (synthetic, below):
 
 A 5-year run sampled every ~17.5 min gives ~1.5e5 samples per model; the driver records two
 models (41 contract columns each) in batches. The issue's budget: recording must add <= 20 %
@@ -9,6 +21,7 @@ seconds per 1e5 samples per model.
 Usage::
 
     PYTHONPATH=. python bench/bench_record.py [--samples 150000] [--batch 5000]
+    PYTHONPATH=. python bench/bench_record.py --run-years 200 [--repeats 3] [--compression zstd]
 """
 
 from __future__ import annotations
@@ -45,11 +58,108 @@ def _run(rec, t, models, meshes, batch):
     return time.perf_counter() - t0
 
 
+class _Timed:
+    """Forward to a recorder, adding the time spent in every call to ``self.seconds``."""
+
+    def __init__(self, inner):
+        self.inner, self.seconds = inner, 0.0
+
+    def __getattr__(self, name):
+        fn = getattr(self.inner, name)
+
+        def call(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.seconds += time.perf_counter() - t0
+        return call
+
+
+def _child(years: float, record: bool, compression: str, work: Path) -> dict:
+    """One run in this process (called in a subprocess by :func:`_long_runs`); returns its record."""
+    import resource
+
+    from fidelity.config import load_scenario
+    from fidelity.record import RecordingPlan, open_recording, parse_epoch
+    from fidelity.run import run_scenario
+
+    sc = load_scenario("didymos-stable").with_overrides({"run.years": years})
+    out = work / "out"
+    t0 = time.perf_counter()
+    rec = None
+    if record:
+        plan = RecordingPlan.for_run(sc.run.duration_s, sc.run.envelope_window_s, epoch_ns=parse_epoch(None))
+        rec = _Timed(open_recording(mcap=work / "r.mcap", rrd=work / "r.rrd", models=("simple",), plan=plan,
+                                    metadata={"kind": "bench", "scenario": sc.name},
+                                    compression=None if compression == "none" else compression))
+        rec.open()
+    try:
+        res = run_scenario(sc, "simple", out_dir=out, recorder=rec)
+    finally:
+        if rec is not None:
+            rec.close("complete")
+    wall = time.perf_counter() - t0
+    assert res.status == "completed", res.status
+    size = lambda p: p.stat().st_size / 1e6 if p.is_file() else 0.0  # noqa: E731
+    return {"record": record, "wall_s": wall, "recorder_s": rec.seconds if rec else 0.0,
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "mcap_mb": size(work / "r.mcap"), "rrd_mb": size(work / "r.rrd"),
+            "n_samples": res.summary["run"]["n_samples"]}
+
+
+def _long_runs(args) -> None:
+    import json
+    import shutil
+    import statistics
+    import subprocess
+    import sys
+
+    print(f"fidelity run didymos-stable --model simple --years {args.run_years:g} --out TMP "
+          f"[--mcap --rrd, compression {args.compression}], {args.repeats} repeats, interleaved")
+    print(f"{'record':>6} {'wall s':>8} {'rec s':>7} {'peak MB':>8} {'mcap MB':>8} {'rrd MB':>7} {'samples':>10}")
+    recs = {True: [], False: []}
+    for _ in range(args.repeats):
+        for record in (False, True):
+            work = Path(tempfile.mkdtemp(prefix="bench-record-"))
+            try:
+                cmd = [sys.executable, __file__, "--child", str(work), "--run-years", str(args.run_years),
+                       "--compression", args.compression] + (["--record"] if record else [])
+                out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+                r = json.loads(out.stdout.strip().splitlines()[-1])
+            finally:
+                shutil.rmtree(work, ignore_errors=True)
+            recs[record].append(r)
+            print(f"{'yes' if record else 'no':>6} {r['wall_s']:8.1f} {r['recorder_s']:7.2f} {r['peak_rss_mb']:8.0f} "
+                  f"{r['mcap_mb']:8.2f} {r['rrd_mb']:7.2f} {r['n_samples']:10d}", flush=True)
+    med = lambda rs, k: statistics.median(r[k] for r in rs)  # noqa: E731
+    w_on, w_off, rec = med(recs[True], "wall_s"), med(recs[False], "wall_s"), med(recs[True], "recorder_s")
+    print(f"median wall: {w_off:.1f} s without, {w_on:.1f} s with recording (ratio {w_on / w_off:.3f}); "
+          f"median recorder time {rec:.2f} s")
+    print(f"overhead (timed): {100 * rec / (w_on - rec):.1f} % of the rest of the run (target <= 20 %)")
+    print(f"recordings: MCAP {med(recs[True], 'mcap_mb'):.1f} MB + .rrd {med(recs[True], 'rrd_mb'):.1f} MB "
+          f"(target <= 200 MB); peak RSS {med(recs[True], 'peak_rss_mb'):.0f} MB with, "
+          f"{med(recs[False], 'peak_rss_mb'):.0f} MB without")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=150_000, help="samples per model")
     ap.add_argument("--batch", type=int, default=5_000, help="samples per write_batch call")
+    ap.add_argument("--run-years", type=float, help="measure real runs of this length instead (see above)")
+    ap.add_argument("--repeats", type=int, default=3, help="--run-years: runs with and without recording")
+    ap.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"), help="--run-years: MCAP")
+    ap.add_argument("--child", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--record", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child is not None:
+        import json
+
+        print(json.dumps(_child(args.run_years, args.record, args.compression, args.child)))
+        return
+    if args.run_years is not None:
+        _long_runs(args)
+        return
     data = _load_synthetic()
     t_end = 5 * 365.25 * 86400.0
     t, simple = data.synthetic_run(args.samples, t_end=t_end)

@@ -24,6 +24,7 @@ The public recorder API is unchanged (``set_meshes``, ``write_batch(model, t, co
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -49,9 +50,19 @@ def _segments(mask: np.ndarray):
         yield int(a), int(b), bool(mask[a])
 
 
-def _envelope_derived(env: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Degrees of the angle columns' min/max/mean in an envelope table."""
+def _envelope_derived(env: Mapping[str, np.ndarray], ref: Mapping[str, float]) -> dict[str, np.ndarray]:
+    """Derived columns of an envelope table: degrees of the angles' min/max/mean, and the energy
+    changes' ``<energy>_change_J_min|max|mean`` = ``<energy>_J_min|max|mean - ref[<energy>_J]``.
+
+    Subtracting a constant is monotone in floating point, so min/max of the change equal the
+    change of min/max exactly; the mean agrees to rounding (one reduction instead of two)."""
     out = {}
+    for c in CHANGE_COLUMNS:
+        if c in ref:
+            for s in ("min", "max", "mean"):
+                k = f"{c}_{s}"
+                if k in env:
+                    out[f"{c[:-2]}_change_J_{s}"] = np.asarray(env[k], dtype=np.float64) - ref[c]
     for c in ANGLE_COLUMNS:
         for s in ("min", "max", "mean"):
             k = f"{c}_{s}"
@@ -71,6 +82,14 @@ class WindowedRecorder:
     plan : RecordingPlan
     """
 
+    #: Envelope windows and poses are buffered and handed to the sinks in blocks (every
+    #: FLUSH_ROWS rows or FLUSH_S seconds, before full-rate samples of the same model, and at close):
+    #: one sink call per ~3 envelope windows of a 2048-sample chunk would cost ~15 ms per chunk,
+    #: more than the integration itself (bench/bench_record.py --run-years). A hard kill loses at
+    #: most the last FLUSH_S seconds of envelope rows; any Python-level stop flushes them.
+    FLUSH_ROWS = 2048
+    FLUSH_S = 5.0
+
     def __init__(self, inner, plan: RecordingPlan):
         if not isinstance(plan, RecordingPlan):
             raise RecordError(f"plan must be a RecordingPlan, got {type(plan).__name__}")
@@ -78,7 +97,32 @@ class WindowedRecorder:
         self._ref: dict[str, dict[str, float]] = {}
         self._reducers: dict[str, Any] = {}
         self._pose_k: dict[str, int] = {}
+        self._env_buf: dict[str, list] = {}
+        self._pose_buf: dict[str, list] = {}
+        self._buffered = 0
+        self._last_flush = time.monotonic()
         self._open = False
+
+    def _flush(self, model: str | None = None) -> None:
+        """Hand buffered envelope rows and poses to the sinks (all, or only ``model``'s poses)."""
+        if model is not None:
+            buf = self._pose_buf.pop(model, None)
+            if buf:
+                self.inner.write_poses(model, np.concatenate([b[0] for b in buf]),
+                                       {c: np.concatenate([b[1][c] for b in buf]) for c in POSE_COLUMNS})
+            return
+        for m in list(self._pose_buf):
+            self._flush(m)
+        for key, buf in self._env_buf.items():
+            if buf:
+                self.inner.write_envelope(key, {c: np.concatenate([b[c] for b in buf]) for c in buf[0]})
+        self._env_buf = {}
+        self._buffered = 0
+        self._last_flush = time.monotonic()
+
+    def _maybe_flush(self) -> None:
+        if self._buffered >= self.FLUSH_ROWS or time.monotonic() - self._last_flush >= self.FLUSH_S:
+            self._flush()
 
     # -- lifecycle -------------------------------------------------------------------------------
     def open(self) -> None:
@@ -94,7 +138,8 @@ class WindowedRecorder:
             for key, red in self._reducers.items():
                 rows = red.finish()
                 if rows["t_mid_s"].size:
-                    self.inner.write_envelope(key, {**rows, **_envelope_derived(rows)})
+                    self._env_buf.setdefault(key, []).append({**rows, **_envelope_derived(rows, self._ref.get(key, {}))})
+            self._flush()
         finally:
             self.inner.close(status)
 
@@ -116,15 +161,16 @@ class WindowedRecorder:
         red = self._reducers.get(key)
         if red is None:
             names = [c for c in ENVELOPE_BASE_COLUMNS if c in cols]
-            names += [c for c in cols if c.endswith("_change_J") or (key == "diff" and c not in names
-                                                                       and not c.endswith("_deg"))]
+            if key == "diff":  # every difference column (degrees are derived from the radians)
+                names += [c for c in cols if c not in names and not c.endswith("_deg")]
             if not names:
                 return
             red = self._reducers[key] = EnvelopeReducer(self.plan.envelope_window_s, 0.0, names,
                                                         t_end_s=self.plan.duration_s)
         rows = red.update(t, cols)
         if rows["t_mid_s"].size:
-            self.inner.write_envelope(key, {**rows, **_envelope_derived(rows)})
+            self._env_buf.setdefault(key, []).append({**rows, **_envelope_derived(rows, self._ref.get(key, {}))})
+            self._buffered += int(rows["t_mid_s"].size)
 
     def write_batch(self, model: str, t, columns: Mapping[str, np.ndarray]) -> None:
         """Envelope of every sample; full-rate samples in the windows; one pose per envelope window
@@ -135,12 +181,14 @@ class WindowedRecorder:
         if model not in self._ref:  # values at the first recorded sample (t = 0 of the run)
             self._ref[model] = {c: float(np.asarray(columns[c], float)[0]) for c in CHANGE_COLUMNS if c in columns}
         cols = {k: np.asarray(v, dtype=np.float64) for k, v in columns.items() if k != "t_s"}
-        cols.update(derived_columns(cols, self._ref[model]))
         self._reduce(model, t, cols)
         W = self.plan.envelope_window_s
         for a, b, full in _segments(self.plan.full_rate_mask(t)):
             if full:
-                self.inner.write_batch(model, t[a:b], {k: v[a:b] for k, v in cols.items()})
+                self._flush(model)  # poses before later full-rate samples (time order per channel)
+                seg = {k: v[a:b] for k, v in cols.items()}
+                seg.update(derived_columns(seg, self._ref[model]))
+                self.inner.write_batch(model, t[a:b], seg)
                 continue
             if not all(c in cols for c in POSE_COLUMNS):
                 continue
@@ -148,8 +196,10 @@ class WindowedRecorder:
             first = np.concatenate([[True], k[1:] != k[:-1]]) & (k > self._pose_k.get(model, -1))
             idx = np.flatnonzero(first) + a
             if idx.size:
-                self.inner.write_poses(model, t[idx], {c: cols[c][idx] for c in POSE_COLUMNS})
+                self._pose_buf.setdefault(model, []).append((t[idx], {c: cols[c][idx] for c in POSE_COLUMNS}))
+                self._buffered += int(idx.size)
                 self._pose_k[model] = int(k[idx[-1] - a])
+        self._maybe_flush()
 
     def log_differences(self, t, columns: Mapping[str, np.ndarray]) -> None:
         """Differences: envelope of every sample, full rate inside the windows."""
@@ -163,6 +213,7 @@ class WindowedRecorder:
         for a, b, full in _segments(mask):
             if full:
                 self.inner.log_differences(t[a:b], {k: v[a:b] for k, v in cols.items()})
+        self._maybe_flush()
 
 
 def open_recording(*, mcap: str | os.PathLike | None, rrd: str | os.PathLike | None, models: Sequence[str],
