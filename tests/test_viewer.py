@@ -84,6 +84,10 @@ def test_plan_and_parsing():
             parse_full_rate_days(bad)
     p = RecordingPlan.for_run(200 * 365.25 * DAY, WINDOW)
     assert p.windowed and [w[1:] for w in p.windows] == [(0.0, 10 * DAY), (p.duration_s - 10 * DAY, p.duration_s)]
+    # Foxglove 1.48 cannot preload a log-time span over 0.9 * 2**53 ns: a 200-yr run is recorded with
+    # one MCAP second per simulated day, a 60-d one in real time
+    assert p.mcap_time_scale == DAY and p.duration_s / p.mcap_time_scale * 1e9 < 0.9 * 2**53
+    assert RecordingPlan.for_run(T_RUN, WINDOW).mcap_time_scale == 1.0
     short = RecordingPlan.for_run(15 * DAY, WINDOW)
     assert not short.windowed and short.windows == (("whole run", 0.0, 15 * DAY),)
 

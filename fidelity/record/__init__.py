@@ -1,9 +1,16 @@
 """Recording layer: write a run's samples to MCAP (Foxglove) and/or Rerun (.rrd) files.
 
-This is the only module of the project that imports ``mcap``, ``foxglove`` or ``rerun``
+This is the only package of the project that imports ``mcap``, ``foxglove`` or ``rerun``
 (DESIGN.md, "Layering"). It is model-agnostic: the run driver hands it batches of the
 output-contract columns (DESIGN.md, "Output contract"; SI units, scalar-first quaternions)
-and it never recomputes any physics.
+and it never recomputes any physics (derived fields are unit changes and differences).
+
+Modules: ``columns`` (column catalogue, derived columns, input checks), ``encode`` (compiled
+JSON/protobuf byte assemblers), ``base`` (:class:`Recorder` protocol, file-recorder base,
+:class:`MultiRecorder`), ``mcap_sink``, ``rerun_sink``, ``blueprint`` (the Rerun blueprint),
+``foxglove_layout`` (the Foxglove layout), ``plan`` (:class:`RecordingPlan`: envelope + full-rate
+windows, epoch), ``session`` (:class:`WindowedRecorder`, :func:`open_recording`: what
+``fidelity run --mcap/--rrd`` and ``fidelity compare`` record), ``readers``.
 
 Recorders
 ---------
@@ -15,7 +22,8 @@ Recorders
 ``MultiRecorder([...])``
     Fans every call out to several recorders.
 
-All three follow the :class:`Recorder` protocol::
+All three follow the :class:`Recorder` protocol (the sinks also have ``write_envelope`` and
+``write_poses``, used by :class:`WindowedRecorder`)::
 
     with MultiRecorder([McapRecorder("run.mcap", md), RerunRecorder("run.rrd", md)]) as rec:
         rec.set_meshes("hifi", primary=(V_A, F_A), secondary=(V_B, F_B))
@@ -35,26 +43,38 @@ MCAP layout (Foxglove conventions)
   ``world -> <model>/secondary`` (translation R = (rx_m, ry_m, rz_m) in metres, rotation qB).
   Foxglove's rotation maps child (body) components to parent (world) components, which is
   our ``x_N = R(q) x_body`` (DESIGN.md, "Units and conventions").
-* ``/<model>/scene``: one ``foxglove.SceneUpdate`` at log time 0 with two frame-locked
+* ``/<model>/scene``: one ``foxglove.SceneUpdate`` at t = 0 with two frame-locked
   entities, each a ``TriangleListPrimitive`` (indexed) in its body frame.
-* ``/diff/state``: JSON, schema ``fidelity.ModelDifference``, written by
+* ``/diff/state``: schema ``fidelity.ModelDifference`` (the state encoding), written by
   :meth:`Recorder.log_differences` (sign convention is the caller's, e.g. hifi - simple).
+* ``/<model>/envelope`` and ``/diff/envelope``: schema ``fidelity.Envelope``, one message per
+  envelope window (``t_s`` = window middle, ``t_start_s``, ``t_end_s``, ``n_samples``,
+  ``<column>_min|_max|_mean``; fidelity.envelope), written by ``write_envelope``.
+* Through :class:`WindowedRecorder` the state messages also carry the derived fields of
+  ``DERIVED_INFO``: ``<angle>_deg`` and ``energy_<kind>_change_J`` (change since t = 0), and the
+  envelopes ``<angle>_deg_min`` ... and ``energy_<kind>_change_J_min`` ....
 * Metadata records: ``run`` (caller's metadata + ``units="SI"``, package version,
   quaternion and time conventions) written at open, ``run_end`` (status and sample counts)
   written at close.
-* Every message has ``log_time = publish_time = round(t_s * 1e9)`` ns (simulation time; the
-  file therefore "starts" at the Unix epoch in Foxglove, which is harmless).
+* Every message has ``log_time = publish_time = epoch_ns + round(t_s * 1e9)`` ns: simulation
+  time after the calendar time of t = 0 (``epoch_ns``, default 0 = 1970-01-01 in the class; the
+  CLI's default is the DART impact, fidelity/record/plan.py), recorded in the ``run`` metadata.
 
 Rerun layout
 ------------
-One recording, duration timeline ``sim_time`` (stored as int64 ns, i.e. ``round(t_s*1e9)``).
-Values are stored in **SI units exactly as given** (angles in radians, energies in joules, not
-normalised); each series carries a ``SeriesLines`` name stating the unit.
+One recording (named: recording property ``RecordingInfo:name``), duration timeline
+``sim_time`` (int64 ns, ``round(t_s*1e9)``, shown as elapsed time since t = 0). Values are
+stored as given in SI, except angles, which are shown in **degrees** (radians x 180/pi, as in
+report.md and the PNGs); each series carries a ``SeriesLines`` name stating the unit and the
+MinMax aggregation.
 
-* ``/<model>/euler/{roll,pitch,yaw}``  [rad]   1-2-3 Euler angles (note §E.6)
-* ``/<model>/libration``, ``/<model>/libration_signed``  [rad]
+* ``/<model>/euler/{roll,pitch,yaw}``  [deg]   1-2-3 Euler angles (note §E.6)
+* ``/<model>/libration``, ``/<model>/libration_signed``  [deg]
+* ``/<model>/energy_change/{orbit,secondary,free,total}`` [J] (derived, change since t = 0)
+* ``/<model>/envelope/<series>``: two scalars (min, max) per envelope window at its middle
+  (the libration: its max only), same sub-paths and units as above; ``/diff/envelope/...``
 * ``/<model>/energy/{orbit,secondary,primary,free,total,min,excess,potential}``  [J]
-* ``/<model>/elements/{a,e,inc}``  [m, 1, rad];  ``/<model>/separation`` [m]
+* ``/<model>/elements/{a,e,inc}``  [m, 1, deg];  ``/<model>/separation`` [m]
 * ``/diff/<group>/<name>`` for the differences (same grouping; other keys ``/diff/<key>``)
 * ``/world`` (static ``ViewCoordinates`` right-handed, z up); ``/world/<model>/primary`` and
   ``/world/<model>/secondary``: static ``Mesh3D`` in the body frame plus a ``Transform3D``

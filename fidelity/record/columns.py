@@ -230,8 +230,9 @@ def _metadata_strings(metadata: Mapping[str, Any] | None) -> dict[str, str]:
         "package_version": __version__,
         "quaternion_convention": "scalar-first (w,x,y,z) in columns; R(q) maps body to N "
                                  "components; xyzw in Foxglove/Rerun transforms",
-        "time_convention": "log_time = publish_time = epoch_ns + simulation time [ns]; field t_s = "
-                           "simulation time [s] since t = 0 (right after the impact)",
+        "time_convention": "log_time = publish_time = epoch_ns + round(1e9 * t_s / "
+                           "log_time_scale_s_per_s) [ns] (MCAP); field t_s = simulation time [s] since "
+                           "t = 0 (right after the impact)",
     }
     if metadata is None:
         metadata = {}

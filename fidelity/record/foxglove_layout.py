@@ -15,7 +15,9 @@ the recorded topic and field names (:mod:`fidelity.record.mcap_sink`, :mod:`fide
   binary (separation ~1.2 km, primary radius ~400 m).
 
 Time axis: the MCAP log times are ``epoch + t`` (:data:`fidelity.record.plan.DEFAULT_EPOCH`: the
-DART impact, 2022-09-26 23:14:24 UTC), so Foxglove's clock shows calendar time since the impact.
+DART impact, 2022-09-26 23:14:24 UTC), so Foxglove's clock shows calendar time since the impact;
+for runs longer than 90 days ``epoch + t / 86400`` (one second of Foxglove time per simulated day,
+so the plots' x axis reads in days; Foxglove 1.48 cannot plot a longer span of log time).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from .columns import _check_model, _color
 
 __all__ = ["foxglove_layout", "write_foxglove_layout", "layout_topic_paths"]
 
+_COLOR_NAMES = {"simple": "blue", "hifi": "orange"}
 _ANGLES = (("roll θ1 [deg]", "roll_deg"), ("pitch θ2 [deg]", "pitch_deg"), ("yaw θ3 [deg]", "yaw_deg"))
 _OTHERS = (("libration [deg]", "libration_deg"), ("E_free(t) − E_free(0) [J]", "energy_free_change_J"),
            ("E_total(t) − E_total(0) [J]", "energy_total_change_J"))
@@ -46,15 +49,17 @@ def _path(value: str, color: str, label: str) -> dict:
 
 
 def _plot(title: str, paths: list[dict]) -> dict:
-    return {"paths": paths, "showXAxisLabels": True, "showYAxisLabels": True, "showLegend": True,
-            "legendDisplay": "top", "showPlotValuesInLegend": False, "isSynced": True, "xAxisVal": "timestamp",
+    # no legends: in panels this small Foxglove's legend covers the data; the colours are named in
+    # the first panel's title and in the 3-D panels' titles (simple blue, hifi orange; min lighter)
+    return {"paths": paths, "showXAxisLabels": True, "showYAxisLabels": True, "showLegend": False,
+            "legendDisplay": "floating", "showPlotValuesInLegend": False, "isSynced": True, "xAxisVal": "timestamp",
             "sidebarDimension": 240, "foxglovePanelTitle": title}
 
 
 def _three(model: str, models: Sequence[str]) -> dict:
     hidden = {f"frame:{m}/{b}": {"visible": False} for m in models if m != model for b in ("primary", "secondary")}
     return {
-        "cameraState": {"distance": 3500.0, "perspective": True, "phi": 55.0, "thetaOffset": 25.0,
+        "cameraState": {"distance": 3500.0, "perspective": True, "phi": 55.0, "thetaOffset": -65.0,
                         "target": [0.0, 0.0, 0.0], "targetOffset": [400.0, 0.0, 0.0],
                         "targetOrientation": [0.0, 0.0, 0.0, 1.0], "fovy": 45.0, "near": 1.0, "far": 100000.0},
         "followMode": "follow-none", "followTf": "world",
@@ -69,7 +74,8 @@ def _three(model: str, models: Sequence[str]) -> dict:
                     "poseEstimateTopic": "/initialpose", "poseEstimateXDeviation": 0.5,
                     "poseEstimateYDeviation": 0.5, "poseEstimateThetaDeviation": 0.26179939},
         "imageMode": {},
-        "foxglovePanelTitle": f"{model}: bodies (world frame, m)",
+        "foxglovePanelTitle": f"{model}" + (f" ({_COLOR_NAMES[model]})" if model in _COLOR_NAMES else "")
+                              + ": bodies (world frame, m)",
     }
 
 
@@ -90,9 +96,12 @@ def foxglove_layout(models: Sequence[str], plan=None) -> dict:
 
     def plots(prefix: str, topic: str) -> dict:
         rows = []
+        key = ", ".join(f"{m} {_COLOR_NAMES[m]}" for m in models if m in _COLOR_NAMES)
         for group in (_ANGLES, _OTHERS):
             ids = []
             for title, field in group:
+                if field == "roll_deg" and key:
+                    title = f"{title} · {key}" + ("; min lighter" if topic == "envelope" else "")
                 pid = f"Plot!{prefix}-{field}"
                 if topic == "envelope" and field == "libration_deg":  # |libration|: its min is ~0, the max is the amplitude
                     paths = [_path(f"/{m}/envelope.{field}_max", _hex(m), f"{m} max") for m in models]

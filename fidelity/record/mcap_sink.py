@@ -29,6 +29,10 @@ class McapRecorder(_FileRecorder):
         Calendar time of t = 0 [ns since 1970-01-01 UTC]; every message's log/publish time is
         ``epoch_ns + round(t_s * 1e9)`` (default 0: the file "starts" on 1970-01-01). The
         ``t_s`` field of every message stays the simulation time.
+    time_scale : float
+        Simulated seconds per second of log time (default 1): log time =
+        ``epoch_ns + round(t_s * 1e9 / time_scale)``; 86400 maps one simulated day to one second,
+        which keeps a long run within what Foxglove can plot (fidelity/record/plan.py).
     state_encoding : {"json", "protobuf"}
         ``/<model>/state`` encoding. "json" (default): jsonschema/json, human-readable, units
         in the schema descriptions, values as shortest round-trip decimals (exact); costs
@@ -39,7 +43,8 @@ class McapRecorder(_FileRecorder):
     """
 
     def __init__(self, path: str | os.PathLike, metadata: Mapping[str, Any] | None = None, *,
-                 compression: str | None = "zstd", state_encoding: str = "json", epoch_ns: int = 0):
+                 compression: str | None = "zstd", state_encoding: str = "json", epoch_ns: int = 0,
+                 time_scale: float = 1.0):
         super().__init__(path, metadata)
         if compression not in ("zstd", "lz4", None):
             raise RecordError(f"compression must be 'zstd', 'lz4' or None, got {compression!r}")
@@ -51,6 +56,10 @@ class McapRecorder(_FileRecorder):
             raise RecordError(f"epoch_ns must be an integer >= 0, got {epoch_ns!r}")
         self.epoch_ns = int(epoch_ns)
         self.metadata["epoch_ns"] = str(self.epoch_ns)
+        if not (isinstance(time_scale, (int, float)) and np.isfinite(time_scale) and time_scale > 0):
+            raise RecordError(f"time_scale must be a finite number > 0, got {time_scale!r}")
+        self.time_scale = float(time_scale)
+        self.metadata["log_time_scale_s_per_s"] = repr(self.time_scale)
         self.state_encoding = state_encoding
         self._channels: dict[str, Any] = {}
 
@@ -108,7 +117,7 @@ class McapRecorder(_FileRecorder):
                 else _proto_rows(names, t, cols))
 
     def _ns(self, t: np.ndarray) -> np.ndarray:
-        return _time_ns(t) + self.epoch_ns
+        return _time_ns(t if self.time_scale == 1.0 else t / self.time_scale) + self.epoch_ns
 
     def write_batch(self, model: str, t, columns) -> None:
         """Append one batch of samples of ``model`` (contract columns, SI, times in s) to

@@ -30,6 +30,13 @@ from .columns import RecordError
 
 __all__ = ["RecordingPlan", "DEFAULT_FULL_RATE_DAYS", "DEFAULT_EPOCH", "parse_epoch", "parse_full_rate_days"]
 
+#: Longest run [s] whose MCAP log times are real simulated nanoseconds. Foxglove Studio 1.48 refuses
+#: to preload (and so to plot) a file whose log times span more than 0.9 * 2**53 ns = 93.8 days
+#: ("Time range is too long to be supported", its BlockLoader); longer runs are recorded with one
+#: MCAP second per simulated day (:attr:`RecordingPlan.mcap_time_scale`).
+FOXGLOVE_MAX_SPAN_S = 90 * 86400.0
+#: Simulated seconds per MCAP second for runs longer than FOXGLOVE_MAX_SPAN_S: one day.
+LONG_RUN_TIME_SCALE = 86400.0
 #: Default length of each full-rate window [d] (first and last days of the run).
 DEFAULT_FULL_RATE_DAYS = 10.0
 #: Default calendar time of t = 0: the DART impact on Dimorphos, 2022-09-26 23:14:24 UTC (Daly et al.
@@ -125,6 +132,13 @@ class RecordingPlan:
         if self.last_s > 0:
             out.append((f"last {self.last_s / _DAY_S:g} d", self.duration_s - self.last_s, self.duration_s))
         return tuple(out)
+
+    @property
+    def mcap_time_scale(self) -> float:
+        """Simulated seconds per second of MCAP log time: 1 (log time = epoch + t) for runs up to
+        :data:`FOXGLOVE_MAX_SPAN_S`, else :data:`LONG_RUN_TIME_SCALE` (one MCAP second = one
+        simulated day; log time = epoch + t / 86400), so that Foxglove can plot the whole run."""
+        return 1.0 if self.duration_s <= FOXGLOVE_MAX_SPAN_S else LONG_RUN_TIME_SCALE
 
     def full_rate_mask(self, t: np.ndarray) -> np.ndarray:
         """Boolean mask of the samples at times ``t`` [s] recorded at full rate."""

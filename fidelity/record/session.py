@@ -238,7 +238,7 @@ def open_recording(*, mcap: str | os.PathLike | None, rrd: str | os.PathLike | N
     recs = []
     if mcap is not None:
         recs.append(McapRecorder(mcap, md, state_encoding=state_encoding, compression=compression,
-                                 epoch_ns=plan.epoch_ns))
+                                 epoch_ns=plan.epoch_ns, time_scale=plan.mcap_time_scale))
     if rrd is not None:
         name = recording_name or " ".join(str(md[k]) for k in ("kind", "scenario") if k in md) or None
         recs.append(RerunRecorder(rrd, md, models=tuple(models), plan=plan, recording_name=name))
