@@ -88,6 +88,8 @@ def test_plan_and_parsing():
     # one MCAP second per simulated day, a 60-d one in real time
     assert p.mcap_time_scale == DAY and p.duration_s / p.mcap_time_scale * 1e9 < 0.9 * 2**53
     assert RecordingPlan.for_run(T_RUN, WINDOW).mcap_time_scale == 1.0
+    env_only = RecordingPlan.for_run(T_RUN, WINDOW, parse_full_rate_days("0"))
+    assert env_only.windows == () and not env_only.full_rate_mask(np.array([0.0, T_RUN / 2, T_RUN])).any()
     short = RecordingPlan.for_run(15 * DAY, WINDOW)
     assert not short.windowed and short.windows == (("whole run", 0.0, 15 * DAY),)
 

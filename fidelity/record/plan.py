@@ -145,7 +145,9 @@ class RecordingPlan:
         t = np.asarray(t, dtype=np.float64)
         if not self.windowed:
             return np.ones(t.shape, dtype=bool)
-        return (t <= self.first_s) | (t >= self.duration_s - self.last_s)
+        first = (t <= self.first_s) if self.first_s > 0 else np.zeros(t.shape, dtype=bool)
+        last = (t >= self.duration_s - self.last_s) if self.last_s > 0 else np.zeros(t.shape, dtype=bool)
+        return first | last
 
     def describe(self) -> str:
         """One line for metadata and printed summaries."""
