@@ -60,7 +60,7 @@ def _three(model: str, models: Sequence[str]) -> dict:
     hidden = {f"frame:{m}/{b}": {"visible": False} for m in models if m != model for b in ("primary", "secondary")}
     return {
         "cameraState": {"distance": 3500.0, "perspective": True, "phi": 55.0, "thetaOffset": -65.0,
-                        "target": [0.0, 0.0, 0.0], "targetOffset": [400.0, 0.0, 0.0],
+                        "target": [0.0, 0.0, 0.0], "targetOffset": [600.0, 0.0, 0.0],
                         "targetOrientation": [0.0, 0.0, 0.0, 1.0], "fovy": 45.0, "near": 1.0, "far": 100000.0},
         "followMode": "follow-none", "followTf": "world",
         "scene": {"transforms": {"axisScale": 150.0, "labelSize": 60.0, "showLabel": True}},
