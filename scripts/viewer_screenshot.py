@@ -89,6 +89,7 @@ def foxglove_shot(mcap: Path, out: Path, layout: Path | None, tool: Path, cache:
         cmd += [str(layout.resolve()), f"{wait:g}"]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     Path(f"{prefix}_0.png").unlink(missing_ok=True)
+    Path(f"{prefix}.log").unlink(missing_ok=True)  # the browser console (view.sh): not kept
     return Path(f"{prefix}_1.png")
 
 
