@@ -8,7 +8,10 @@ Registered in :mod:`mutual_potential.models` as ``"hifi"``::
 Bodies: any uniform :class:`~mutual_potential.bodies.Body` — polyhedron (the Didymos shape model),
 ellipsoid or sphere — for either body, each in its principal frame about its centre of mass.
 Gravity: Hou, Scheeres & Xin (2017) expansion truncated at degree N (note §D.6; mutual_potential
-.expansion tables, kernels.mutual evaluation, polyhedra.integrals rotation). Dissipation: the shared
+.expansion tables), evaluated by default from the body-specific tables of mutual_potential.fused
+(kernels.mutual_fused: exact zero integrals pruned, T_A folded in, pure-B terms in B's frame, sparse
+rotation of T_B for the mixed terms only); option ``gravity_kernel="general"`` evaluates the merged
+table directly (kernels.mutual, polyhedra.integrals rotation), equal to rounding. Dissipation: the shared
 constant-Q tidal kernel on both bodies and the orbit (note §B; tidal radius = volume-equivalent
 radius, I_z = largest principal moment, note §B.3) and the NPA effective torque on B (note §C.4) —
 the same kernels as the simple model. Equations: kernels/hifi_rhs.py (module docstring).
@@ -23,8 +26,9 @@ its rhs, guard, potential and compiled drivers:
 Guard (kernels.hifi_rhs.hifi_guard): status 11 when ``|R| <= r_A + r_B`` (bounding radii; the
 expansion's convergence limit, which also covers contact/collision), status 2 on a non-finite state.
 
-The argument tuple holds preallocated scratch arrays (``C``, ``R_A``, ``T_B'``, gravity outputs,
-kernel workspace), so one Model must not be evaluated from several threads at once.
+The argument tuple holds preallocated scratch arrays (the fused kernel's ``ws``: ``C``, ``R_A``,
+gravity outputs and workspace; for the general kernel ``C``, ``R_A``, ``T_B'``, outputs, workspace),
+so one Model must not be evaluated from several threads at once.
 """
 from __future__ import annotations
 
@@ -34,10 +38,12 @@ from numba import njit
 from polyhedra import integrals as _pi
 
 from . import expansion as _exp
+from . import fused as _fu
 from .kernels import dop853 as _dop
 from .kernels import hifi_rhs as _hk
 from .kernels import lgvi as _lg
 from .kernels import mutual as _mu
+from .kernels import mutual_fused as _mf
 from .models import Model, SpecError, SystemSpec, _check_sync, npa_params, register_model, tide_params
 
 # The compiled drivers below pass hifi_rhs / hifi_gravity to the generic kernels as first-class
@@ -48,59 +54,64 @@ from .models import Model, SpecError, SystemSpec, _check_sync, npa_params, regis
 from mutual_potential import hifi as _self  # noqa: E402  (partially initialised here; see above)
 
 __all__ = ["hifi_rhs", "hifi_gravity", "hifi_potential", "hifi_chunk", "hifi_initial_step",
-           "hifi_lgvi_chunk", "build_hifi", "convergence_limit", "PRINCIPAL_TOL"]
+           "hifi_lgvi_chunk", "hifi_rhs_general", "build_hifi", "convergence_limit", "PRINCIPAL_TOL",
+           "GRAVITY_KERNELS"]
 
 #: Largest accepted product of inertia of a body's integrals, relative to the trace of its second
 #: moments (polyhedra.to_principal_frame leaves ~1e-15; Euler's equations use the diagonal inertia).
 PRINCIPAL_TOL = 1e-9
 
-# positions in the argument tuple
+# Argument tuple of the default ("fused") gravity kernel: six arrays only, because every array in the
+# tuple costs a reference-count round trip at each non-inlined call (kernels/mutual_fused.py).
+F_SP, F_TP, F_NPP, F_FI, F_FF, F_WS = range(6)
+# Argument tuple of the "general" kernel (reference path).
 A_SP, A_TP, A_NPP, A_TA, A_TB, A_R0, A_R1, A_R2, A_COEF, A_PACKED = range(10)
 A_C, A_RA, A_TBP, A_DVDR, A_MB, A_MA, A_WORK = range(10, 17)
 
+#: Gravity kernels of the hifi model (option ``gravity_kernel``): "fused" (default) evaluates the
+#: body-specific tables of mutual_potential.fused (pruned by the bodies' exact zero integrals, T_A
+#: folded in, pure-B terms in B's frame, sparse rotation for the mixed terms); "general" the merged
+#: table of mutual_potential.expansion with the full rotation of T_B. Same truncated series, equal to
+#: rounding (tests/test_fused.py); "general" is kept as the reference and for benchmarks.
+GRAVITY_KERNELS = ("fused", "general")
 
-@njit(cache=True)
-def _gravity_A(y, args):
-    """Frames (C, R_A into args), T_B' and V, dV/dR_A, M_B, M_A (A components, into args); returns V [J]."""
-    C = args[A_C]
-    RA = args[A_RA]
-    _hk.hifi_frames(y, C, RA)
-    return _exp.mutual_force_torque_rotated(RA, args[A_TA], args[A_TB], C, args[A_SP][_hk.HP_G],
-                                            args[A_R0], args[A_R1], args[A_R2], args[A_COEF],
-                                            args[A_PACKED], args[A_TBP], args[A_DVDR], args[A_MB],
-                                            args[A_MA], args[A_WORK])
 
+# ---- default path: fused tables ---------------------------------------------------------------
 
 @njit(cache=True)
 def hifi_rhs(t, y, args, out):
     """dy/dt (20,) of the hifi model into ``out`` (t [s] unused: autonomous). kernels/hifi_rhs.py
-    gives the equations; gravity via expansion.mutual_force_torque_rotated."""
-    _gravity_A(y, args)
-    _hk.hifi_assemble(y, args[A_DVDR], args[A_MB], args[A_MA], args[A_SP], args[A_TP], args[A_NPP], out)
+    gives the equations; gravity via kernels.mutual_fused.fused_force_torque."""
+    ws = args[F_WS]
+    sp = args[F_SP]
+    _hk.hifi_frames_ws(y, ws)
+    _mf.fused_force_torque(args[F_FI], args[F_FF], ws, sp[_hk.HP_G])
+    _hk.hifi_assemble_ws(y, ws, sp, args[F_TP], args[F_NPP], out)
 
 
 @njit(cache=True)
 def hifi_gravity(y, args, F_N, MA_body, MB_body):
     """Mutual gravity of state ``y`` in the state's frames (for kernels.lgvi): force on B ``F_N``
     [N] (N components), torques ``MA_body`` (A body) and ``MB_body`` (B body) [N m]; returns V [J]."""
-    V = _gravity_A(y, args)
-    _hk.gravity_state_frames(y, args[A_DVDR], args[A_MB], args[A_MA], F_N, MA_body, MB_body)
+    ws = args[F_WS]
+    _hk.hifi_frames_ws(y, ws)
+    V = _mf.fused_force_torque(args[F_FI], args[F_FF], ws, args[F_SP][_hk.HP_G])
+    _hk.gravity_state_frames(y, ws[_mf.W_DVDR:_mf.W_DVDR + 3], ws[_mf.W_MB:_mf.W_MB + 3],
+                             ws[_mf.W_MA:_mf.W_MA + 3], F_N, MA_body, MB_body)
     return V
 
 
 @njit(cache=True)
 def hifi_potential(Y, args):
-    """Mutual potential energy V_N [J] of every row of ``Y`` (n, 20) (note §D.6)."""
+    """Mutual potential energy V_N [J] of every row of ``Y`` (n, 20) (note §D.6), with the kernel of
+    the dynamics."""
     n = Y.shape[0]
     out = np.empty(n)
-    C = args[A_C]
-    RA = args[A_RA]
-    TBp = args[A_TBP]
-    G = args[A_SP][_hk.HP_G]
+    ws = args[F_WS]
+    G = args[F_SP][_hk.HP_G]
     for k in range(n):
-        _hk.hifi_frames(Y[k], C, RA)
-        _pi.rotate_integrals_kernel(args[A_TB], C, args[A_R0], args[A_R1], args[A_R2], TBp)
-        out[k] = _mu.mutual_potential(RA, args[A_TA], TBp, G, args[A_COEF], args[A_PACKED], args[A_WORK])
+        _hk.hifi_frames_ws(Y[k], ws)
+        out[k] = _mf.fused_force_torque(args[F_FI], args[F_FF], ws, G)
     return out
 
 
@@ -124,6 +135,73 @@ def hifi_lgvi_chunk(args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end):
     """kernels.lgvi.lgvi_chunk with grav = hifi_gravity, guard = hifi_guard (same arguments)."""
     return _lg.lgvi_chunk(_self.hifi_gravity, _hk.hifi_guard, args, IA, IB, m, t, y, h, n_steps, max_steps,
                           Y_out, y_end)
+
+
+# ---- reference path: general merged table (option gravity_kernel = "general") ----------------
+
+@njit(cache=True)
+def _gravity_A_general(y, args):
+    """Frames (C, R_A into args), T_B' and V, dV/dR_A, M_B, M_A (A components, into args); returns V [J]."""
+    C = args[A_C]
+    RA = args[A_RA]
+    _hk.hifi_frames(y, C, RA)
+    return _exp.mutual_force_torque_rotated(RA, args[A_TA], args[A_TB], C, args[A_SP][_hk.HP_G],
+                                            args[A_R0], args[A_R1], args[A_R2], args[A_COEF],
+                                            args[A_PACKED], args[A_TBP], args[A_DVDR], args[A_MB],
+                                            args[A_MA], args[A_WORK])
+
+
+@njit(cache=True)
+def hifi_rhs_general(t, y, args, out):
+    """:func:`hifi_rhs` with the general merged table (expansion.mutual_force_torque_rotated)."""
+    _gravity_A_general(y, args)
+    _hk.hifi_assemble(y, args[A_DVDR], args[A_MB], args[A_MA], args[A_SP], args[A_TP], args[A_NPP], out)
+
+
+@njit(cache=True)
+def hifi_gravity_general(y, args, F_N, MA_body, MB_body):
+    """:func:`hifi_gravity` with the general merged table."""
+    V = _gravity_A_general(y, args)
+    _hk.gravity_state_frames(y, args[A_DVDR], args[A_MB], args[A_MA], F_N, MA_body, MB_body)
+    return V
+
+
+@njit(cache=True)
+def hifi_potential_general(Y, args):
+    """:func:`hifi_potential` with the general merged table."""
+    n = Y.shape[0]
+    out = np.empty(n)
+    C = args[A_C]
+    RA = args[A_RA]
+    TBp = args[A_TBP]
+    G = args[A_SP][_hk.HP_G]
+    for k in range(n):
+        _hk.hifi_frames(Y[k], C, RA)
+        _pi.rotate_integrals_kernel(args[A_TB], C, args[A_R0], args[A_R1], args[A_R2], TBp)
+        out[k] = _mu.mutual_potential(RA, args[A_TA], TBp, G, args[A_COEF], args[A_PACKED], args[A_WORK])
+    return out
+
+
+@njit(cache=True)
+def hifi_chunk_general(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
+                       pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
+    """:func:`hifi_chunk` with rhs = hifi_rhs_general."""
+    return _dop.dop853_chunk(_self.hifi_rhs_general, _hk.hifi_guard, args, t, y, f, h, t_samples, rtol,
+                             atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
+                             Y_out, y_end, f_end, yold_end, F_end)
+
+
+@njit(cache=True)
+def hifi_initial_step_general(args, t0, y0, f0, rtol, atol_v):
+    """:func:`hifi_initial_step` with rhs = hifi_rhs_general."""
+    return _dop.initial_step(_self.hifi_rhs_general, args, t0, y0, f0, rtol, atol_v)
+
+
+@njit(cache=True)
+def hifi_lgvi_chunk_general(args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end):
+    """:func:`hifi_lgvi_chunk` with grav = hifi_gravity_general."""
+    return _lg.lgvi_chunk(_self.hifi_gravity_general, _hk.hifi_guard, args, IA, IB, m, t, y, h, n_steps,
+                          max_steps, Y_out, y_end)
 
 
 def _check_principal(T: np.ndarray, body, name: str) -> None:
@@ -153,10 +231,14 @@ def _build_hifi(system: SystemSpec, **options) -> Model:
     """Full two-rigid-body model at expansion order N (note §D.6–D.9).
 
     Options: ``order`` (int 2..12; default ``system.order``), ``sync_x_axis`` ("to-primary" default |
-    "from-primary", as for the simple model).
+    "from-primary", as for the simple model), ``gravity_kernel`` ("fused" default | "general", see
+    :data:`GRAVITY_KERNELS`).
     """
     used, rest = _check_sync(options)
     order = rest.pop("order", None)
+    kernel = rest.pop("gravity_kernel", "fused")
+    if kernel not in GRAVITY_KERNELS:
+        raise SpecError(f"option gravity_kernel must be one of {GRAVITY_KERNELS}, got {kernel!r}")
     if rest:
         raise SpecError(f"unknown option(s) for model 'hifi': {sorted(rest)}")
     N = _exp.validate_order(system.order if order is None else order)
@@ -175,18 +257,26 @@ def _build_hifi(system: SystemSpec, **options) -> Model:
     sp[_hk.HP_RLIM] = A.max_extent + B.max_extent
     tp = tide_params(system)
     npp = npa_params(system)
+    used = dict(used)
+    used["order"] = N
+    used["gravity_kernel"] = kernel
+    if kernel == "fused":
+        ft = _fu.build_fused_tables(mg.TA, mg.TB, N)   # cached per body pair
+        args = (sp, tp, npp, ft.fi, ft.ff, ft.new_workspace())
+        return Model(name="hifi", rhs=hifi_rhs, guard=_hk.hifi_guard, args=args, system=system,
+                     potential_fn=lambda Y: hifi_potential(Y, args), tide_p=tp, npa_p=npp,
+                     options=used, chunk_driver=hifi_chunk, step_driver=hifi_initial_step,
+                     lgvi_driver=hifi_lgvi_chunk)
     r0, r1, r2 = (np.array(a) for a in tables.rotation_args)
     n1 = N + 1
     args = (sp, tp, npp, np.array(mg.TA), np.array(mg.TB), r0, r1, r2,
             np.array(tables.coef), np.array(tables.packed),
             np.zeros((3, 3)), np.zeros(3), np.zeros((n1, n1, n1)), np.zeros(3), np.zeros(3),
             np.zeros(3), tables.new_workspace())
-    used = dict(used)
-    used["order"] = N
-    return Model(name="hifi", rhs=hifi_rhs, guard=_hk.hifi_guard, args=args, system=system,
-                 potential_fn=lambda Y: hifi_potential(Y, args), tide_p=tp, npa_p=npp,
-                 options=used, chunk_driver=hifi_chunk, step_driver=hifi_initial_step,
-                 lgvi_driver=hifi_lgvi_chunk)
+    return Model(name="hifi", rhs=hifi_rhs_general, guard=_hk.hifi_guard, args=args, system=system,
+                 potential_fn=lambda Y: hifi_potential_general(Y, args), tide_p=tp, npa_p=npp,
+                 options=used, chunk_driver=hifi_chunk_general, step_driver=hifi_initial_step_general,
+                 lgvi_driver=hifi_lgvi_chunk_general)
 
 
 def convergence_limit(system: SystemSpec) -> float:

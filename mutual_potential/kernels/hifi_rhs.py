@@ -32,6 +32,7 @@ from numba import njit
 
 from .eom import assemble_rhs_s
 from .frames import dcm_from_quat_s, mtv_s, mv_s
+from .mutual_fused import W_C, W_DVDR, W_MA, W_MB, W_RA
 
 HP_G = 0         # gravitational constant [m^3 kg^-1 s^-2]
 HP_MRED = 1      # reduced mass m = M_A M_B / (M_A + M_B) [kg]
@@ -72,16 +73,39 @@ def hifi_frames(y, C, R_A):
 
 
 @njit(cache=True, inline="always")
+def hifi_frames_ws(y, ws):
+    """:func:`hifi_frames` into the flat array ``ws`` of kernels.mutual_fused: ``C`` row-major at
+    ``W_C``, ``R_A`` [m] at ``W_RA``."""
+    aw, ax, ay, az, bw, bx, by, bz = _unit_quats(y)
+    RA = dcm_from_quat_s(aw, ax, ay, az)
+    RB = dcm_from_quat_s(bw, bx, by, bz)
+    for i in range(3):
+        for j in range(3):
+            ws[W_C + 3 * i + j] = RA[i] * RB[j] + RA[3 + i] * RB[3 + j] + RA[6 + i] * RB[6 + j]
+    x, yy, z = mtv_s(RA, y[0], y[1], y[2])
+    ws[W_RA] = x
+    ws[W_RA + 1] = yy
+    ws[W_RA + 2] = z
+
+
+@njit(cache=True, inline="always")
+def _state_frames_s(RA, RB, dx, dy, dz, mbx, mby, mbz, max_, may, maz):
+    """Scalar core of :func:`gravity_state_frames_s`."""
+    fx, fy, fz = mv_s(RA, -dx, -dy, -dz)
+    nx, ny, nz = mv_s(RA, mbx, mby, mbz)
+    bx, by, bz = mtv_s(RB, nx, ny, nz)
+    return fx, fy, fz, max_, may, maz, bx, by, bz
+
+
+@njit(cache=True, inline="always")
 def gravity_state_frames_s(RA, RB, dVdR_A, MB_A, MA_A):
     """Convert the A-component gravity outputs to the state's frames.
 
     Returns ``(Fx, Fy, Fz, MAx, MAy, MAz, MBx, MBy, MBz)``: force on B ``F_N = -R_NA dV/dR_A`` [N]
     in N, torque on A [N m] in A body components (unchanged), torque on B [N m] in B body components
     ``C^T M_B = R_NB^T R_NA M_B``. ``RA``, ``RB``: row-major body -> N DCM 9-tuples."""
-    fx, fy, fz = mv_s(RA, -dVdR_A[0], -dVdR_A[1], -dVdR_A[2])
-    nx, ny, nz = mv_s(RA, MB_A[0], MB_A[1], MB_A[2])
-    bx, by, bz = mtv_s(RB, nx, ny, nz)
-    return fx, fy, fz, MA_A[0], MA_A[1], MA_A[2], bx, by, bz
+    return _state_frames_s(RA, RB, dVdR_A[0], dVdR_A[1], dVdR_A[2], MB_A[0], MB_A[1], MB_A[2],
+                           MA_A[0], MA_A[1], MA_A[2])
 
 
 @njit(cache=True)
@@ -113,6 +137,21 @@ def hifi_assemble(y, dVdR_A, MB_A, MA_A, sp, tp, npp, out):
     RA = dcm_from_quat_s(aw, ax, ay, az)
     RB = dcm_from_quat_s(bw, bx, by, bz)
     fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz = gravity_state_frames_s(RA, RB, dVdR_A, MB_A, MA_A)
+    assemble_rhs_s(y, aw, ax, ay, az, bw, bx, by, bz, RA, RB, fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz,
+                   sp[HP_MRED], sp[HP_IA], sp[HP_IA + 1], sp[HP_IA + 2],
+                   sp[HP_IB], sp[HP_IB + 1], sp[HP_IB + 2], tp, npp, out)
+
+
+@njit(cache=True, inline="always")
+def hifi_assemble_ws(y, ws, sp, tp, npp, out):
+    """:func:`hifi_assemble` with the gravity outputs read from the flat array ``ws`` of
+    kernels.mutual_fused (``W_DVDR``, ``W_MB``, ``W_MA``)."""
+    aw, ax, ay, az, bw, bx, by, bz = _unit_quats(y)
+    RA = dcm_from_quat_s(aw, ax, ay, az)
+    RB = dcm_from_quat_s(bw, bx, by, bz)
+    fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz = _state_frames_s(
+        RA, RB, ws[W_DVDR], ws[W_DVDR + 1], ws[W_DVDR + 2], ws[W_MB], ws[W_MB + 1], ws[W_MB + 2],
+        ws[W_MA], ws[W_MA + 1], ws[W_MA + 2])
     assemble_rhs_s(y, aw, ax, ay, az, bw, bx, by, bz, RA, RB, fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz,
                    sp[HP_MRED], sp[HP_IA], sp[HP_IA + 1], sp[HP_IA + 2],
                    sp[HP_IB], sp[HP_IB + 1], sp[HP_IB + 2], tp, npp, out)
