@@ -17,13 +17,16 @@ Run: ``PYTHONPATH=. python bench/bench_hifi.py [--years 5] [--skip-accuracy] [--
    tightened 10x (max position difference over the run, change of the final semimajor axis and of
    the last-year libration amplitude).
 
-Target (issue 3): 5 years in <= 30 s on one core. For scale: GUBAS needs ~16 s of CPU per simulated
+Both gravity kernels of the hifi model are timed (option ``gravity_kernel``: "general" merged table,
+"fused" body-specific tables, the default; mutual_potential/fused.py). Targets: issue 3, 5 years in
+<= 30 s on one core; issue 11, order-4 RHS <= 1.5 us and 5 years in <= 8 s. For scale: GUBAS needs ~16 s of CPU per simulated
 day at order 4 on this machine.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numba
@@ -31,6 +34,7 @@ import numpy as np
 
 from fidelity.config import load_scenario
 from fidelity.setup import build_setup
+from mutual_potential import fused
 from mutual_potential import hifi as hf
 from mutual_potential import integrate
 from mutual_potential.integrate import DEFAULT_RTOL
@@ -49,32 +53,55 @@ def _rhs_loop(n, y, args, out):
     return acc
 
 
-def rhs_cost(orders=(2, 4, 6), calls=20000):
+@numba.njit(cache=True)
+def _rhs_loop_general(n, y, args, out):
+    acc = 0.0
+    for i in range(n):
+        y[0] += 1e-9  # defeat hoisting
+        hf.hifi_rhs_general(0.0, y, args, out)
+        acc += out[3]
+    return acc
+
+
+def rhs_cost(orders=(2, 4, 6), calls=20000, reps=7):
+    """Median (and min) CPU time per RHS call [us] of both gravity kernels, per order."""
     y = pack_state([1150.0, 220.0, -90.0], [0.01, 0.17, 0.004], QA=[0.9, 0.2, -0.3, 0.25],
                    WA=[1e-5, -2e-5, 7.7e-4], QB=[0.4, -0.1, 0.2, 0.85], WB=[3e-6, -1e-6, 1.5e-4])
     res = {}
     for N in orders:
         sc = load_scenario("didymos-stable").with_overrides({"hifi.order": N, "run.days": 1.0})
-        _, m = build_setup(sc, "hifi")
-        out = np.empty(20)
-        _rhs_loop(10, y.copy(), m.args, out)
-        best = math.inf
-        for _ in range(5):
-            t0 = time.perf_counter()
-            _rhs_loop(calls, y.copy(), m.args, out)
-            best = min(best, (time.perf_counter() - t0) / calls)
-        res[N] = best * 1e6
-        print(f"  order {N}: {res[N]:7.2f} us per RHS evaluation ({m.args[hf.A_COEF].size} merged terms)")
+        row = {}
+        for kernel, loop in (("general", _rhs_loop_general), ("fused", _rhs_loop)):
+            _, m = build_setup(sc, "hifi", model_options={"gravity_kernel": kernel})
+            out = np.empty(20)
+            loop(10, y.copy(), m.args, out)
+            ts = []
+            for _ in range(reps):
+                t0 = time.process_time()
+                loop(calls, y.copy(), m.args, out)
+                ts.append((time.process_time() - t0) / calls * 1e6)
+            row[kernel] = (float(np.median(ts)), float(np.min(ts)))
+        ft = fused.build_fused_tables(*(b.integrals(N) for b in (_sys(sc).primary, _sys(sc).secondary)), N)
+        res[N] = row
+        print(f"  order {N}: general {row['general'][0]:6.2f} us (min {row['general'][1]:.2f}; "
+              f"{ft.n_general} merged terms) | fused {row['fused'][0]:6.2f} us (min {row['fused'][1]:.2f}; "
+              f"{ft.n_pure_a} pure-A + {ft.n_pure_b} pure-B + {ft.n_mixed} mixed terms, "
+              f"{ft.n_rotation_ops} rotation ops) | speed-up x{row['general'][0] / row['fused'][0]:.2f}")
     return res
 
 
-def long_run(years, rtol, tides=True, keep=False):
+def _sys(sc):
+    from fidelity.setup import build_system
+    return build_system(sc, model="hifi")
+
+
+def long_run(years, rtol, tides=True, keep=False, kernel="fused"):
     """Integrate the scenario; returns dict with timings, counters and (optionally) samples."""
     over = {"hifi.order": 4, "run.years": years, "integrator.rtol": rtol, "integrator.atol": rtol}
     if not tides:
         over.update({"dissipation.tides": False, "dissipation.npa": False})
     sc = load_scenario("didymos-stable").with_overrides(over)
-    setup, m = build_setup(sc, "hifi")
+    setup, m = build_setup(sc, "hifi", model_options={"gravity_kernel": kernel})
     ts = np.arange(0.0, years * YEAR + 1.0, sc.run.output_cadence_s)
     st = integrate.initial_state(m, setup.y0, rtol=rtol, atol=rtol)
     integrate.integrate_chunk(m, st, ts[:2], rtol=rtol, atol=rtol)  # compile / load the cache
@@ -108,18 +135,31 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--years", type=float, default=5.0)
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="rtol = atol of the timed run (default: the integrator default)")
+    p.add_argument("--runs", type=int, default=3, help="timed runs of the fused kernel (median reported)")
+    p.add_argument("--skip-general", action="store_true", help="no timed run of the general kernel")
     p.add_argument("--skip-accuracy", action="store_true", help="only the RHS costs and the timed run")
     a = p.parse_args(argv)
-    print("RHS cost (Didymos polyhedron + 1.2/1.1 ellipsoid, tides + NPA on):")
+    print(f"RHS cost (Didymos polyhedron + 1.2/1.1 ellipsoid, tides + NPA on; CPU time per call, median "
+          f"of 7 x 20000 calls; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
     rhs_cost()
     print(f"\n{a.years:g}-year order-4 run, tides + NPA on, rtol = atol = {a.rtol:g}:")
-    r = long_run(a.years, a.rtol, tides=True, keep=not a.skip_accuracy)
-    print(f"  integration: wall {r['wall']:.1f} s, CPU {r['cpu']:.1f} s "
+    runs = [long_run(a.years, a.rtol, tides=True, keep=(i == 0)) for i in range(max(1, a.runs))]
+    r = runs[0]
+    wall = float(np.median([x["wall"] for x in runs]))
+    cpu = float(np.median([x["cpu"] for x in runs]))
+    walls = ", ".join(f"{x['wall']:.1f}" for x in runs)
+    print(f"  fused kernel: wall {wall:.1f} s, CPU {cpu:.1f} s (median of {len(runs)}: walls {walls} s) "
           f"({r['naccept']} steps, {r['nreject']} rejected, {r['nfev']} RHS evaluations, "
-          f"{1e6 * r['cpu'] / r['nfev']:.2f} us CPU per evaluation incl. the integrator)")
+          f"{1e6 * cpu / r['nfev']:.2f} us CPU per evaluation incl. the integrator)")
     print(f"  diagnostics of {r['t'].size} samples: {r['diag']:.1f} s")
-    print(f"  target <= 30 s for 5 years: {'met' if r['cpu'] * 5.0 / a.years <= 30.0 else 'MISSED'} "
-          f"(CPU, scaled to 5 years: {r['cpu'] * 5.0 / a.years:.1f} s)")
+    print(f"  target <= 8 s wall for 5 years (issue 11): {'met' if wall * 5.0 / a.years <= 8.0 else 'MISSED'} "
+          f"(scaled to 5 years: wall {wall * 5.0 / a.years:.1f} s, CPU {cpu * 5.0 / a.years:.1f} s)")
+    if not a.skip_general:
+        g = long_run(a.years, a.rtol, tides=True, keep=True, kernel="general")
+        dR = float(np.max(np.linalg.norm(g["R"] - r["R"], axis=1)))
+        print(f"  general kernel (1 run): wall {g['wall']:.1f} s, CPU {g['cpu']:.1f} s ({g['naccept']} steps, "
+              f"{g['nreject']} rejected) -> fused/general wall ratio {wall / g['wall']:.2f}; "
+              f"max |dR| between the two kernels over the run {dR:.2e} m")
     if a.skip_accuracy:
         return
     print("\nAccuracy:")
