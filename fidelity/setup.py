@@ -88,15 +88,41 @@ def make_body(cfg: BodyConfig, field_name: str, density: float | None = None):
     except ValueError as exc:
         raise ConfigError(f"{field_name}.shape", str(exc)) from None
     # polyhedron: the mesh loader raises on a missing/invalid file; name the field.
+    try:
+        key = _mesh_key(cfg.mesh)
+    except OSError as exc:
+        raise ConfigError(f"{field_name}.mesh", f"cannot load mesh '{cfg.mesh}': {exc}") from None
+    return _polyhedron_body(key, rho, field_name)
+
+
+def _mesh_key(mesh: str) -> tuple:
+    """Identity of a mesh for the per-process cache: ("default", cwd) or (absolute path, mtime, size)
+    (a file changed on disk is loaded again)."""
+    import os
+
+    if mesh == DEFAULT_MESH:
+        return (DEFAULT_MESH, os.getcwd())
+    st = os.stat(mesh)
+    return (os.path.abspath(mesh), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=8)
+def _polyhedron_body(key: tuple, rho: float, field_name: str):
+    """The polyhedral Body of a mesh (loaded, validated, moved to its principal frame) at density
+    ``rho`` [kg/m^3], cached per process: a sweep builds hundreds of scenarios on one primary, and
+    loading plus validating the radar mesh takes ~0.1-0.3 s each time. The parent process of a sweep
+    fills this cache before the workers fork (comparisons.studies.shape_grid), so they inherit it; a
+    worker started otherwise (Dask) fills it on its first point. Bodies are treated as immutable."""
+    from mutual_potential import bodies
     from polyhedra import mesh as pmesh
 
     try:
-        if cfg.mesh == DEFAULT_MESH:
+        if key[0] == DEFAULT_MESH:
             poly = default_primary_polyhedron()
         else:
-            poly = pmesh.to_principal_frame(pmesh.load_mesh(cfg.mesh))
+            poly = pmesh.to_principal_frame(pmesh.load_mesh(key[0]))
     except Exception as exc:  # noqa: BLE001 - any loader failure is bad input here
-        raise ConfigError(f"{field_name}.mesh", f"cannot load mesh '{cfg.mesh}': {exc}") from None
+        raise ConfigError(f"{field_name}.mesh", f"cannot load mesh '{key[0]}': {exc}") from None
     try:
         return bodies.polyhedron_body(poly, rho)
     except ValueError as exc:

@@ -6,7 +6,7 @@ z = largest moment.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import numpy as np
@@ -55,6 +55,7 @@ class Body:
     radius_eq: float
     semiaxes: Optional[tuple] = None
     polyhedron: Any = None
+    _integrals: dict = field(default_factory=dict, init=False, repr=False, compare=False, hash=False)
 
     @property
     def shape_parameter(self) -> float:
@@ -94,9 +95,15 @@ class Body:
         if self.kind == "ellipsoid":
             a, b, c = self.semiaxes
             return _pi.ellipsoid_integrals(a, b, c, self.mass, order)
-        p = self.polyhedron
-        return _pi.polyhedron_integrals(np.asarray(p.vertices, float), np.asarray(p.faces),
-                                        self.density, order)
+        # polyhedron: signed tetrahedra over every face, kept per order (the body is immutable; a
+        # sweep re-uses one primary for every point); a copy is returned
+        T = self._integrals.get(order)
+        if T is None:
+            p = self.polyhedron
+            T = _pi.polyhedron_integrals(np.asarray(p.vertices, float), np.asarray(p.faces),
+                                         self.density, order)
+            self._integrals[order] = T
+        return T.copy()
 
 
 def sphere(radius: float, density: float) -> Body:

@@ -111,6 +111,32 @@ def grid_point(point: dict) -> dict:
     return out
 
 
+def warm_up(point: dict) -> None:
+    """Do the per-sweep set-up once, in the parent, before the local workers fork (they inherit it).
+
+    Builds the first point's scenario and model: the primary mesh is loaded, validated and moved to
+    its principal frame, its integrals and the term tables (general and fused) are computed — all kept
+    in per-process caches (fidelity.setup, mutual_potential.bodies / expansion / fused; every point of
+    the grid shares the primary, and every ellipsoid the fused tables' structure) — and the compiled
+    integrator and diagnostics are loaded by a one-step integration. Only the secondary's closed-form integrals and
+    the equilibrium remain per point. With ``--scheduler`` each Dask worker fills the same caches on
+    its first point instead.
+    """
+    from fidelity.setup import build_setup
+    from mutual_potential import integrate
+
+    sc = study_scenario(point["a_over_b"], point["b_over_c"], min(point["years"], 1e-3), model=point["model"],
+                        order=point.get("order") or 4, mesh=point.get("mesh"),
+                        overrides=point.get("overrides") or {}, cadence_s=point.get("cadence_s"))
+    setup, m = build_setup(sc, point["model"])
+    rtol, atol = sc.integrator.rtol, sc.integrator.atol
+    from fidelity.output import table_from_samples
+
+    st = integrate.initial_state(m, setup.y0, rtol=rtol, atol=atol)
+    r = integrate.integrate_chunk(m, st, np.array([0.0, 60.0]), rtol=rtol, atol=atol)
+    table_from_samples(m, np.array([0.0, 60.0]), r.Y)
+
+
 def make_points(opts: StudyOptions, n: int, years: float, ab_range=AB_RANGE, bc_range=BC_RANGE) -> list[dict]:
     ab, bc = grid_axes(n, ab_range, bc_range)
     mesh = default_mesh() if opts.model == "hifi" else None
@@ -216,6 +242,8 @@ def run(opts: StudyOptions) -> dict:
     years = DEFAULT_YEARS if opts.years is None else float(opts.years)
     d = opts.study_dir(NAME)
     points = make_points(opts, n, years)
+    if opts.model == "hifi" and opts.scheduler is None:
+        warm_up(points[0])
     res = run_points(points, grid_point, d / "sweep", opts)
     rows = res.table()
     ab, bc = grid_axes(n)
