@@ -111,6 +111,32 @@ def grid_point(point: dict) -> dict:
     return out
 
 
+def refinement_order(n: int) -> list[int]:
+    """Execution order of the n x n points of :func:`make_points` (index ``j n + i``, i along a/b):
+    coarse to fine, so that an interrupted or still-running sweep already covers the whole map.
+
+    A point's level is the largest power of two dividing both its grid indices (index 0 counts as
+    divisible by every power): the points of stride 16, then 8, 4, 2, 1 (for n = 21: 4, 9, 36, 121,
+    441 points cumulatively), each level in the original order. Results do not depend on the order
+    (every point is independent and stored under its parameters)."""
+    top = max(1, (n - 1).bit_length())
+
+    def level(k):
+        return min(_v2(k % n, top), _v2(k // n, top))
+
+    return sorted(range(n * n), key=lambda k: (-level(k), k))
+
+
+def _v2(i: int, top: int) -> int:
+    if i == 0:
+        return top
+    v = 0
+    while i % 2 == 0 and v < top:
+        i //= 2
+        v += 1
+    return v
+
+
 def warm_up(point: dict) -> None:
     """Do the per-sweep set-up once, in the parent, before the local workers fork (they inherit it).
 
@@ -242,6 +268,7 @@ def run(opts: StudyOptions) -> dict:
     years = DEFAULT_YEARS if opts.years is None else float(opts.years)
     d = opts.study_dir(NAME)
     points = make_points(opts, n, years)
+    points = [points[k] for k in refinement_order(n)]
     if opts.model == "hifi" and opts.scheduler is None:
         warm_up(points[0])
     res = run_points(points, grid_point, d / "sweep", opts)
