@@ -1,7 +1,11 @@
 """Benchmark: the full default shape grid (21 x 21 over a/b in [1.05, 1.5], b/c in [1.0, 1.5], 5 years,
 beta = 3, simple model) on the local process pool; reports wall time and points per minute.
 
-Target (issue 5): <= 10 minutes for the 441 points on a 2-core machine with the simple model.
+Targets: issue 5, <= 10 minutes for the 441 points on a 2-core machine with the simple model;
+issue 11, a 5 x 5 hifi grid (``--model hifi --grid 5``, order 4, polyhedral primary) in <= 100 s on
+2 workers, the per-sweep set-up done once (comparisons.studies.shape_grid.warm_up). Besides the wall
+time the report gives the points' summed CPU time divided by the workers ("cpu_bound_wall_s"): the
+wall time the sweep needs when its workers get full cores, i.e. on an otherwise idle machine.
 
     PYTHONPATH=. python bench/bench_shape_grid.py [--out DIR] [--grid 21] [--years 5] [--workers 2]
                                                  [--model simple|hifi] [--order 4]
@@ -24,6 +28,7 @@ from pathlib import Path
 
 TARGET_S = 600.0
 TARGET_POINTS = 441
+TARGET_HIFI_5X5_S = 100.0
 
 
 def main(argv=None) -> int:
@@ -50,6 +55,7 @@ def main(argv=None) -> int:
     sw = res["sweep"]
     n = sw.n_computed
     durations = [r.duration_s for r in sw.records if r.duration_s is not None]
+    cpus = [r.result["cpu_s"] for r in sw.records if r.result and r.result.get("cpu_s") is not None]
     report = {
         "grid": f"{args.grid}x{args.grid}", "points": len(sw.records), "computed": n, "failed": sw.n_failed,
         "years": args.years, "model": args.model, "order": args.order if args.model == "hifi" else None,
@@ -58,10 +64,18 @@ def main(argv=None) -> int:
         "points_per_minute": 60.0 * n / sw.elapsed_s if sw.elapsed_s > 0 else None,
         "mean_point_s": sum(durations) / len(durations) if durations else None,
         "max_point_s": max(durations) if durations else None,
+        "mean_point_cpu_s": sum(cpus) / len(cpus) if cpus else None,
+        "cpu_bound_wall_s": sum(cpus) / args.workers if cpus else None,
+        "load_average_1min_at_end": os.getloadavg()[0],
         "target": f"<= {TARGET_S:.0f} s for {TARGET_POINTS} points (simple model)",
     }
     if args.model == "simple" and args.grid == 21 and args.years == 5.0:
         report["target_met"] = sw.elapsed_s <= TARGET_S
+    if args.model == "hifi" and args.grid == 5 and args.years == 5.0 and args.workers == 2:
+        report["target"] = f"<= {TARGET_HIFI_5X5_S:.0f} s for the 5x5 hifi grid on 2 workers (issue 11)"
+        report["target_met_wall"] = sw.elapsed_s <= TARGET_HIFI_5X5_S
+        if report["cpu_bound_wall_s"] is not None:
+            report["target_met_cpu_bound"] = report["cpu_bound_wall_s"] <= TARGET_HIFI_5X5_S
     (out / "bench_shape_grid.json").write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps(report, indent=1))
     print(f"outputs: {out / 'shape-grid'}")

@@ -32,6 +32,7 @@ generated one) at ``--order`` (default 4).
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -101,12 +102,15 @@ def grid_point(point: dict) -> dict:
                         overrides=point.get("overrides") or {}, cadence_s=point.get("cadence_s"))
     T = sc.run.duration_s
     ws = WindowStats(windows_for(T), WINDOW_COLUMNS)
+    cpu0 = time.process_time()
     res = stream_run(sc, point["model"], (ws,))
+    cpu = time.process_time() - cpu0
     if res.status != "completed":
         raise RuntimeError(f"integration stopped at t = {res.t_end_s / YEAR_S:.4g} yr: {res.message} "
                            f"(status {res.integrator_status})")
     out = metrics_from_windows(ws)
-    out.update({"S": res.setup.system.secondary.shape_parameter, "wall_s": res.wall_s, "n_samples": res.n_samples,
+    out.update({"S": res.setup.system.secondary.shape_parameter, "wall_s": res.wall_s, "cpu_s": cpu,
+                "n_samples": res.n_samples,
                 "nfev": res.counters["nfev"], "naccept": res.counters["naccept"]})
     return out
 
