@@ -12,10 +12,12 @@ the first map's store, so a later full run of that map resumes them). Two classe
   systematic decrease; the sign of the change of the excess energy is counted alongside.
 
 Outputs in ``--out``: ``shape_grid_compare.md`` (counts, the shapes that change, where in the map)
-and ``shape_grid_compare.png`` (the compared points coloured by stability and damping class).
+and ``shape_grid_compare.png`` (the compared points coloured by stability and damping class); with
+``--maps`` also the second map's figures on its finest complete sub-grid (``maps/``), for a sweep
+that has not finished.
 
     python -m comparisons.studies.shape_grid_compare --first OUT_SIMPLE/shape-grid \\
-        --second OUT_HIFI/shape-grid --out DIR [--compute-missing] [--workers 2]
+        --second OUT_HIFI/shape-grid --out DIR [--compute-missing] [--workers 2] [--maps]
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import math
 import sys
 from pathlib import Path
 
-from .shape_grid import TUMBLE_DEG, grid_point
+from .shape_grid import DEFAULT_GRID, TUMBLE_DEG, grid_axes, grid_point, plot_maps
 
 
 def _rows(study_dir: Path) -> dict:
@@ -166,6 +168,25 @@ def _plot(first, second, keys, stab, damp, path, m1, m2):
     plt.close(fig)
 
 
+def render_complete_subgrid(study_dir, out_dir, n: int = DEFAULT_GRID, title: str = "") -> tuple[int, list]:
+    """Maps (``shape_grid.plot_maps``) of the finest complete sub-grid of a possibly unfinished n x n
+    sweep in ``study_dir``: stride s in 1, 2, 4, ... such that every point with both indices
+    divisible by s is done, s a divisor of n - 1 (the points run coarse to fine, so this grows while
+    the sweep runs; s = 5 is the 5 x 5 grid of bench_shape_grid).
+    Returns ``(stride, files)``; stride 0 and no files if not even the corners are done."""
+    rows = _rows(study_dir)
+    ab, bc = grid_axes(n)
+    for s in [d for d in range(1, n) if (n - 1) % d == 0]:
+        sab, sbc = ab[::s], bc[::s]
+        keys = [(round(float(x), 10), round(float(y), 10)) for y in sbc for x in sab]
+        if all(k in rows for k in keys):
+            sub = [rows[k] for k in keys]
+            out = Path(out_dir)
+            out.mkdir(parents=True, exist_ok=True)
+            return s, plot_maps(sub, sab, sbc, out, title or f"\n{sab.size}x{sbc.size} of the {n}x{n} grid")
+    return 0, []
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--first", required=True, help="study dir of the first map (e.g. OUT/shape-grid, simple)")
@@ -174,9 +195,15 @@ def main(argv=None) -> int:
     ap.add_argument("--compute-missing", action="store_true",
                     help="run the first map's model at the second map's finished points it lacks")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--maps", action="store_true",
+                    help="also draw the second map's figures on its finest complete sub-grid into OUT/maps/")
     a = ap.parse_args(argv)
     res = compare(a.first, a.second, a.out, compute_missing=a.compute_missing, workers=a.workers)
     print((Path(a.out) / "shape_grid_compare.md").read_text())
+    if a.maps:
+        s, files = render_complete_subgrid(a.second, Path(a.out) / "maps")
+        print(f"maps of the stride-{s} sub-grid: {', '.join(str(f) for f in files)}" if s else
+              "no complete sub-grid yet (not even the corners)")
     return 0 if res["n"] else 1
 
 
