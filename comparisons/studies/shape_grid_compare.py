@@ -129,7 +129,7 @@ def _plot(first, second, keys, stab, damp, path, m1, m2):
     from ._common import pyplot
 
     plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.6))
     ch_s = {k for k, _, _ in stab}
     ch_d = {d[0] for d in damp}
 
@@ -151,10 +151,12 @@ def _plot(first, second, keys, stab, damp, path, m1, m2):
         return Line2D([], [], ls="", marker=m, mfc=c, mec="k", mew=0.4, label=lab)
 
     axes[0].legend(handles=[handle("tab:blue", "planar in both"), handle("tab:red", "tumbling in both"),
-                            handle("tab:orange", f"differs ({len(stab)})", "D")], fontsize=7, loc="upper left")
+                            handle("tab:orange", f"differs ({len(stab)})", "D")], fontsize=7, loc="upper left",
+                   bbox_to_anchor=(1.01, 1.0))
     axes[1].legend(handles=[handle("tab:green", "damped in both"), handle("tab:purple", "growing in both"),
                             handle("tab:orange", f"differs ({len(damp)})", "D"),
-                            handle("lightgrey", "tumbling in a model")], fontsize=7, loc="upper left")
+                            handle("lightgrey", "tumbling in a model")], fontsize=7, loc="upper left",
+                   bbox_to_anchor=(1.01, 1.0))
     axes[0].set_title(f"stability (tumbling: max(|roll|, |pitch|) > {TUMBLE_DEG:g} deg)", fontsize=9)
     axes[1].set_title("libration amplitude, last vs first window (planar shapes)", fontsize=9)
     for ax in axes:
