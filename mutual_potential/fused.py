@@ -271,10 +271,11 @@ def _build_cached(N: int, ta_bytes: bytes, tb_bytes: bytes) -> FusedTables:
     work = _kf.W_SCRATCH + 12 * n1 + n1 + 1
     if dR >= 0:
         work += 9 * (dR + 1) + 3 * KR + n_rb + nT
-    ints = [np.array([N, dR, KR, nT, n_rb, work], dtype=np.int64)]
-    floats = []
+    ints: list = []
+    floats: list = []
     hdr = np.zeros(_kf.N_HEADER, dtype=np.int64)
-    hdr[:6] = ints[0]
+    hdr[_kf.H_N], hdr[_kf.H_DROT], hdr[_kf.H_KR] = N, dR, KR
+    hdr[_kf.H_NT], hdr[_kf.H_NRB], hdr[_kf.H_WORK] = nT, n_rb, work
     pos_i = [_kf.N_HEADER]
     pos_f = [0]
 
@@ -292,7 +293,6 @@ def _build_cached(N: int, ta_bytes: bytes, tb_bytes: bytes) -> FusedTables:
         pos_f[0] += arr.size
         return o
 
-    ints = []
     hdr[_kf.H_KA] = pa_coef.size
     hdr[_kf.H_PA_EXP] = put_i(pa_exp)
     hdr[_kf.H_KB] = pb_coef.size

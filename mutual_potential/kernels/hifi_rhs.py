@@ -6,8 +6,10 @@ State (DESIGN.md, mutual_potential/state.py): ``R``, ``V`` in N; ``QA``, ``WA`` 
 
 1. :func:`hifi_frames` — normalise both quaternions, ``R_NA = R(QA)``, ``R_NB = R(QB)`` (body -> N),
    ``C = R_NA^T R_NB`` (B -> A components) and ``R_A = R_NA^T R`` (separation in A components);
-2. the mutual gravity in A components, ``T_B' = rotate(T_B, C)`` (polyhedra.integrals, note §D.4)
-   and ``V, dV/dR_A, M_B, M_A`` (kernels.mutual, note §D.6–D.8);
+2. the mutual gravity in A components, ``V, dV/dR_A, M_B, M_A`` (note §D.6–D.8): by default from the
+   body-specific tables of kernels.mutual_fused (:func:`hifi_frames_ws` / :func:`hifi_assemble_ws`
+   pass frames and outputs through its flat work array), or, with the general table,
+   ``T_B' = rotate(T_B, C)`` (polyhedra.integrals, note §D.4) and kernels.mutual;
 3. :func:`hifi_assemble` — everything else, through the shared equations of motion (kernels.eom):
 
    * force on B in N: ``F_N = -R_NA dV/dR_A``; ``dV/dt = F_N / m + gamma_orb`` (m = reduced mass;
