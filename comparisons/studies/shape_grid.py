@@ -32,6 +32,7 @@ generated one) at ``--order`` (default 4).
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -101,14 +102,69 @@ def grid_point(point: dict) -> dict:
                         overrides=point.get("overrides") or {}, cadence_s=point.get("cadence_s"))
     T = sc.run.duration_s
     ws = WindowStats(windows_for(T), WINDOW_COLUMNS)
+    cpu0 = time.process_time()
     res = stream_run(sc, point["model"], (ws,))
+    cpu = time.process_time() - cpu0
     if res.status != "completed":
         raise RuntimeError(f"integration stopped at t = {res.t_end_s / YEAR_S:.4g} yr: {res.message} "
                            f"(status {res.integrator_status})")
     out = metrics_from_windows(ws)
-    out.update({"S": res.setup.system.secondary.shape_parameter, "wall_s": res.wall_s, "n_samples": res.n_samples,
+    out.update({"S": res.setup.system.secondary.shape_parameter, "wall_s": res.wall_s, "cpu_s": cpu,
+                "n_samples": res.n_samples,
                 "nfev": res.counters["nfev"], "naccept": res.counters["naccept"]})
     return out
+
+
+def refinement_order(n: int) -> list[int]:
+    """Execution order of the n x n points of :func:`make_points` (index ``j n + i``, i along a/b):
+    coarse to fine, so that an interrupted or still-running sweep already covers the whole map.
+
+    A point's level is the largest power of two dividing both its grid indices (index 0 counts as
+    divisible by every power): the points of stride 16, then 8, 4, 2, 1 (for n = 21: 4, 9, 36, 121,
+    441 points cumulatively), each level in the original order. Results do not depend on the order
+    (every point is independent and stored under its parameters)."""
+    top = max(1, (n - 1).bit_length())
+
+    def level(k):
+        return min(_v2(k % n, top), _v2(k // n, top))
+
+    return sorted(range(n * n), key=lambda k: (-level(k), k))
+
+
+def _v2(i: int, top: int) -> int:
+    if i == 0:
+        return top
+    v = 0
+    while i % 2 == 0 and v < top:
+        i //= 2
+        v += 1
+    return v
+
+
+def warm_up(point: dict) -> None:
+    """Do the per-sweep set-up once, in the parent, before the local workers fork (they inherit it).
+
+    Builds the first point's scenario and model: the primary mesh is loaded, validated and moved to
+    its principal frame, its integrals and the term tables (general and fused) are computed — all kept
+    in per-process caches (fidelity.setup, mutual_potential.bodies / expansion / fused; every point of
+    the grid shares the primary, and every ellipsoid the fused tables' structure) — and the compiled
+    integrator and diagnostics are loaded by a one-step integration. Only the secondary's closed-form integrals and
+    the equilibrium remain per point. With ``--scheduler`` each Dask worker fills the same caches on
+    its first point instead.
+    """
+    from fidelity.setup import build_setup
+    from mutual_potential import integrate
+
+    sc = study_scenario(point["a_over_b"], point["b_over_c"], min(point["years"], 1e-3), model=point["model"],
+                        order=point.get("order") or 4, mesh=point.get("mesh"),
+                        overrides=point.get("overrides") or {}, cadence_s=point.get("cadence_s"))
+    setup, m = build_setup(sc, point["model"])
+    rtol, atol = sc.integrator.rtol, sc.integrator.atol
+    from fidelity.output import table_from_samples
+
+    st = integrate.initial_state(m, setup.y0, rtol=rtol, atol=atol)
+    r = integrate.integrate_chunk(m, st, np.array([0.0, 60.0]), rtol=rtol, atol=atol)
+    table_from_samples(m, np.array([0.0, 60.0]), r.Y)
 
 
 def make_points(opts: StudyOptions, n: int, years: float, ab_range=AB_RANGE, bc_range=BC_RANGE) -> list[dict]:
@@ -216,6 +272,9 @@ def run(opts: StudyOptions) -> dict:
     years = DEFAULT_YEARS if opts.years is None else float(opts.years)
     d = opts.study_dir(NAME)
     points = make_points(opts, n, years)
+    points = [points[k] for k in refinement_order(n)]
+    if opts.model == "hifi" and opts.scheduler is None:
+        warm_up(points[0])
     res = run_points(points, grid_point, d / "sweep", opts)
     rows = res.table()
     ab, bc = grid_axes(n)
