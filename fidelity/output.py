@@ -396,5 +396,5 @@ def conservation_errors(table: Mapping[str, np.ndarray], reduced_mass: float | N
     from fidelity.runstats import RunStats  # the one implementation (streaming; here in one update)
 
     st = RunStats(reduced_mass)
-    st.update(table)
+    st.update_drift(table)
     return st.conservation()

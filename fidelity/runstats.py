@@ -97,6 +97,8 @@ class RunStats:
         self.reduced_mass = reduced_mass
         self.tide_p = tide_p
         self.n = 0
+        self.n_drift = 0
+        self.E_last = None
         self.E0 = self.H0 = self.Efree0 = self.R0 = self.V0 = None
         self.t0 = None
         self.max_dE = 0.0
@@ -107,6 +109,27 @@ class RunStats:
         self.P_last = None
         self.tail: list[tuple[np.ndarray, np.ndarray]] = []   # (t, |libration|) of the latest year
 
+    def update_drift(self, table: Mapping[str, np.ndarray]) -> None:
+        """Only the energy / angular-momentum drift (what :meth:`conservation` reports): needs the
+        columns ``energy_total_J, energy_free_J, Hx, Hy, Hz`` and, with ``reduced_mass``, the first
+        sample's ``rx_m.. vz_m_s``. :meth:`update` calls it; call one of the two, not both."""
+        E = _f64(table["energy_total_J"])
+        if E.size == 0:
+            return
+        if self.n_drift == 0:
+            self.E0 = E[0]
+            self.H0 = np.array([table["Hx"][0], table["Hy"][0], table["Hz"][0]], dtype=np.float64)
+            self.Efree0 = table["energy_free_J"][0]
+            if self.reduced_mass is not None:
+                self.R0 = np.array([table["rx_m"][0], table["ry_m"][0], table["rz_m"][0]])
+                self.V0 = np.array([table["vx_m_s"][0], table["vy_m_s"][0], table["vz_m_s"][0]])
+        mE, mH, self.last_dH = _drift_kernel(E, _f64(table["Hx"]), _f64(table["Hy"]), _f64(table["Hz"]),
+                                             float(self.E0), float(self.H0[0]), float(self.H0[1]), float(self.H0[2]))
+        self.max_dE = max(self.max_dE, mE)
+        self.max_dH = max(self.max_dH, mH)
+        self.E_last = E[-1]
+        self.n_drift += int(E.size)
+
     def update(self, table: Mapping[str, np.ndarray]) -> None:
         t = np.asarray(table["t_s"])
         if t.size == 0:
@@ -114,15 +137,7 @@ class RunStats:
         E = _f64(table["energy_total_J"])
         if self.n == 0:
             self.t0 = float(t[0])
-            self.E0 = E[0]
-            self.H0 = np.array([table["Hx"][0], table["Hy"][0], table["Hz"][0]], dtype=np.float64)
-            self.Efree0 = table["energy_free_J"][0]
-            self.R0 = np.array([table["rx_m"][0], table["ry_m"][0], table["rz_m"][0]])
-            self.V0 = np.array([table["vx_m_s"][0], table["vy_m_s"][0], table["vz_m_s"][0]])
-        mE, mH, self.last_dH = _drift_kernel(E, _f64(table["Hx"]), _f64(table["Hy"]), _f64(table["Hz"]),
-                                             float(self.E0), float(self.H0[0]), float(self.H0[1]), float(self.H0[2]))
-        self.max_dE = max(self.max_dE, mE)
-        self.max_dH = max(self.max_dH, mH)
+        self.update_drift(table)
         self.last = {"t_s": float(t[-1]), "E": E[-1], "a_m": float(table["a_m"][-1]), "e": float(table["e"][-1]),
                      "separation_m": float(table["separation_m"][-1])}
         if self.tide_p is not None:
@@ -144,13 +159,13 @@ class RunStats:
         """The dict of ``fidelity.output.conservation_errors`` for the samples seen."""
         keys = ("max_rel_energy_error", "max_rel_H_error", "final_rel_energy_change", "final_rel_H_change",
                 "max_energy_error_over_free", "max_H_error_over_orbital")
-        if self.n == 0:
+        if self.n_drift == 0:
             return dict.fromkeys(keys)
         nH0 = np.linalg.norm(self.H0)
         out = {
             "max_rel_energy_error": float(self.max_dE / abs(self.E0)),
             "max_rel_H_error": float(self.max_dH / nH0),
-            "final_rel_energy_change": float((self.last["E"] - self.E0) / abs(self.E0)),
+            "final_rel_energy_change": float((self.E_last - self.E0) / abs(self.E0)),
             "final_rel_H_change": float(self.last_dH / nH0),
             "max_energy_error_over_free": float(self.max_dE / abs(self.Efree0)),
             "max_H_error_over_orbital": None,
