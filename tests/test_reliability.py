@@ -542,8 +542,10 @@ def test_sigterm_sighup_like_ctrl_c(sig, tmp_path):
 
     d = tmp_path / "run"
     mcap, rrd = tmp_path / "rec.mcap", tmp_path / "rec.rrd"
-    # 1 yr in chunks of 16 samples: thousands of chunks, so the signal arrives mid-run
-    args = ["run", "didymos-stable", "--years", "1", "--set", "run.chunk_samples=16", "--out", d,
+    # 20 yr in chunks of 16 samples: 65 000 chunks and 16 parts of fidelity.run.PART_ROWS samples. The
+    # first checkpoint is written with the first part (1.25 yr of samples), so the signal, sent 0.3 s
+    # after it, arrives mid-run (a 1-yr run fits in one part and wrote its first checkpoint at its end)
+    args = ["run", "didymos-stable", "--years", "20", "--set", "run.chunk_samples=16", "--out", d,
             "--mcap", mcap, "--rrd", rrd, "--quiet"]
     rc, out, err = _start_and_signal(args, d, sig, tmp_path)
     assert rc == 130, err
