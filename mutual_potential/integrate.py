@@ -180,7 +180,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     ``tide_events``: method "dop853" of a model with an internal form that has event location
     (the simple model's secondary-frame form): cut the steps at the tidal torques' non-smooth points
     (kernels.simple_bframe.bframe_tide_event) instead of letting the error control find them. Same
-    equations; ignored otherwise.
+    equations. Refused (IntegrationError) for any other model or method: never silently ignored.
     """
     if method not in METHODS:
         raise IntegrationError(f"method must be one of {METHODS}, got {method!r}")
@@ -198,6 +198,9 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     t_first_ok = state.dense_t_old if has_pend else state.t
     if ts[0] < t_first_ok or (has_pend and ts[0] == t_first_ok):
         raise IntegrationError(f"t_samples start at {ts[0]!r}, before the state time {state.t!r}")
+    if tide_events and (method != "dop853" or getattr(model, "internal", None) is None):
+        raise IntegrationError("tide_events needs method 'dop853' and a model with an internal form "
+                               "(the simple model's formulation 'secondary-frame')")
     if method == "lgvi":
         return _lgvi_chunk(model, state, ts, int(max_steps), step)
     if method == "adams":

@@ -33,7 +33,7 @@ def _tumbling_state(s, r=1200.0):
 
 def test_conversion_round_trip():
     s = _system()
-    m = models.build_model("simple", s)
+    m = models.build_model("simple", s, formulation="secondary-frame")
     y = _tumbling_state(s)
     back = m.internal.from_internal(m.internal.to_internal(y), y)[0]
     # two rotations by the same orthonormal matrix: rounding only (a few ulp of each component)
@@ -47,7 +47,7 @@ def test_same_vector_field_as_inertial_form():
     rotation terms). Tides on both bodies and NPA on, tumbling secondary: every term is exercised."""
     s = _system()
     mi = models.build_model("simple", s, formulation="inertial")
-    mb = models.build_model("simple", s)
+    mb = models.build_model("simple", s, formulation="secondary-frame")
     fm = mb.internal
     y = _tumbling_state(s)
     f = mi.derivative(y)
@@ -92,7 +92,7 @@ def test_same_trajectory_as_inertial_form(dissipative):
 
 def test_chunked_equals_continuous():
     s = _system()
-    m = models.build_model("simple", s)
+    m = models.build_model("simple", s, formulation="secondary-frame")
     y0 = _tumbling_state(s)
     t = np.linspace(0, 2 * DAY, 97)
     whole = integrate.integrate_chunk(m, integrate.initial_state(m, y0), t)
@@ -121,7 +121,7 @@ def _planar_librating(s, r=1200.0):
 
 def test_tide_events_do_not_change_the_model():
     s = _system(tides=True, npa=False)
-    m = models.build_model("simple", s)
+    m = models.build_model("simple", s, formulation="secondary-frame")
     y0 = _planar_librating(s)
     t = np.linspace(0, 3 * DAY, 25)
     out = {}
@@ -143,7 +143,7 @@ def test_tide_events_do_not_change_the_model():
 
 def test_tide_events_chunked_equals_continuous():
     s = _system(tides=True, npa=False)
-    m = models.build_model("simple", s)
+    m = models.build_model("simple", s, formulation="secondary-frame")
     y0 = _planar_librating(s)
     t = np.linspace(0, 2 * DAY, 49)
     whole = integrate.integrate_chunk(m, integrate.initial_state(m, y0), t, tide_events=True)
@@ -155,3 +155,20 @@ def test_tide_events_chunked_equals_continuous():
         st = r.state
     assert np.array_equal(np.vstack(parts), whole.Y)
     assert st.naccept == whole.state.naccept and st.nreject == whole.state.nreject
+
+
+def test_tide_events_refused_where_they_do_not_exist(tmp_path):
+    """Event location exists only in the secondary-frame form: asking for it elsewhere is an error
+    before any work, never a silently ignored option."""
+    from fidelity.config import ConfigError, load_scenario
+    from fidelity.run import run_scenario
+
+    s = _system(tides=True, npa=False)
+    m = models.build_model("simple", s, formulation="inertial")
+    y0 = _planar_librating(s)
+    with pytest.raises(integrate.IntegrationError, match="tide_events"):
+        integrate.integrate_chunk(m, integrate.initial_state(m, y0), np.linspace(0, DAY, 5), tide_events=True)
+    sc = load_scenario("didymos-stable-short").with_overrides({"integrator.tide_events": True})
+    with pytest.raises(ConfigError, match="integrator.tide_events"):
+        run_scenario(sc, "simple", out_dir=tmp_path / "r")
+    assert not (tmp_path / "r").exists()
