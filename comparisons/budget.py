@@ -342,16 +342,7 @@ def tumbling_note(verdict: dict, metrics: Mapping, thresholds: Mapping, ensemble
 # --------------------------------------------------------------------------------------------
 
 
-def _f(x, fmt=".4g") -> str:
-    if x is None:
-        return "–"
-    try:
-        xf = float(x)
-    except (TypeError, ValueError):
-        return str(x)
-    if not math.isfinite(xf):
-        return "–" if math.isnan(xf) else ("∞" if xf > 0 else "−∞")
-    return format(xf, fmt)
+from .report import _f  # noqa: E402  (one number formatter for report.md and the CLI)
 
 
 def verdict_table_md(ver: Mapping, a: str, b: str) -> list[str]:
