@@ -167,6 +167,17 @@ def initial_state(model, y0, t0: float = 0.0, rtol: float = DEFAULT_RTOL,
     return IntegratorState(t=float(t0), y=y0, h=h0, nfev=2, f=f0, scale=sc)
 
 
+def _dense_buffers(state: IntegratorState, has_pend: bool, n: int, k: int):
+    """Buffers of one DOP853 chunk over ``n`` variables and ``k`` samples: the pending interpolant
+    (coefficients F, start point y_old) carried from the previous chunk (zeros when there is none),
+    the sample array (k, n), and the outputs y_end, f_end, y_old_end (n,) and F_end (N_INTERP, n)."""
+    if has_pend:
+        pF, pY = np.ascontiguousarray(state.dense_F), np.ascontiguousarray(state.dense_y_old)
+    else:
+        pF, pY = np.zeros((_dop.N_INTERP, n)), np.zeros(n)
+    return (pF, pY, np.empty((k, n)), np.empty(n), np.empty(n), np.empty(n), np.empty((_dop.N_INTERP, n)))
+
+
 def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop853",
                     rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
                     max_steps: int = DEFAULT_MAX_STEPS, h_min: float = 0.0,
@@ -228,16 +239,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     if not (h > 0.0):
         h = _first_step(model, float(state.t), y, f, rtol, atol * sc)
         nfev0 += 1
-    if has_pend:
-        pF, pY = np.ascontiguousarray(state.dense_F), np.ascontiguousarray(state.dense_y_old)
-    else:
-        pF, pY = np.zeros((_dop.N_INTERP, N_STATE)), np.zeros(N_STATE)
-    k = ts.size
-    Y = np.empty((k, N_STATE))
-    y_end = np.empty(N_STATE)
-    f_end = np.empty(N_STATE)
-    yold_end = np.empty(N_STATE)
-    F_end = np.empty((_dop.N_INTERP, N_STATE))
+    pF, pY, Y, y_end, f_end, yold_end, F_end = _dense_buffers(state, has_pend, N_STATE, ts.size)
     drv = getattr(model, "chunk_driver", None)
     if drv is not None:
         call = (drv, model.args)
@@ -285,16 +287,7 @@ def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pe
     if not (h > 0.0):
         h = float(form.step_driver(model.args, float(state.t), z, f, float(rtol), atol_v))
         nfev0 += 1
-    if has_pend:
-        pF, pY = np.ascontiguousarray(state.dense_F), np.ascontiguousarray(state.dense_y_old)
-    else:
-        pF, pY = np.zeros((_dop.N_INTERP, n)), np.zeros(n)
-    k = ts.size
-    Z = np.empty((k, n))
-    z_end = np.empty(n)
-    f_end = np.empty(n)
-    zold_end = np.empty(n)
-    F_end = np.empty((_dop.N_INTERP, n))
+    pF, pY, Z, z_end, f_end, zold_end, F_end = _dense_buffers(state, has_pend, n, ts.size)
     (status, nw, t_end, h_end, nfev, nacc, nrej, t_old, h_last) = form.chunk_driver(
         model.args, float(state.t), z, np.ascontiguousarray(f), float(h), ts,
         float(rtol), atol_v, int(max_steps), float(h_min),
