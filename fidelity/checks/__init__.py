@@ -1,8 +1,10 @@
 """Fidelity checks: a catalogue of physics checks with versioned thresholds (``fidelity check``).
 
 * :mod:`fidelity.checks.core` — registry, thresholds file, runner, table, JUnit XML;
-* :mod:`fidelity.checks.catalogue` — the checks (conservation, analytic limits, convergence,
-  cross-model agreement, exact restart, tidal energy identity);
+* :mod:`fidelity.checks.catalogue` — loads the checks, one module per family, in table order:
+  ``conservation``, ``limits`` (analytic limits), ``convergence``, ``crossmodel``, ``restart``,
+  ``tides`` (tidal energy identity) and ``external`` (GUBAS replays, independent tidal checks); their
+  systems and building blocks are in ``_systems``;
 * :mod:`fidelity.checks.cli` — the ``fidelity check`` subcommand.
 
 Python use::

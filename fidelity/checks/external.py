@@ -24,18 +24,15 @@ import math
 
 import numpy as np
 
+from fidelity.checks._systems import P_A, R_A, R_B, RHO, SEP, G, _run_completed
 from fidelity.checks.core import CheckSkipped, register_check
 
 #: The shared GUBAS runs and the models each one checks.
 GUBAS_RUNS = {"didymos-poly-ell-order4": ("hifi",), "sphere-ell-order2-kick": ("simple", "hifi")}
 
-# paper / note values of the tidal checks (note §B.1, §H #9; Meyer+23 Table 1)
-G = 6.674e-11
-RHO = 2200.0
-R_A, R_B = 390.0, 82.0
-SEP = 1200.0
+# paper / note values of the tidal checks (note §B.1, §H #9; Meyer+23 Table 1); G, RHO, R_A, R_B,
+# SEP, P_A: the check systems of fidelity.checks._systems
 QK_A, QK_B = 1.0e5, 2.5e4
-P_A = 2.26 * 3600.0
 NOTE_GAMMA0 = {"A": 0.07809, "B": 1.48569}  # N m at r = 1200 m (note §H #9)
 #: exaggerated primary Q/k of the Goldreich-Sari run (100x stronger than nominal, so that 10 d give a
 #: 15 mm change of a, 1e5 times the integration error of a)
@@ -160,7 +157,6 @@ def _t_gamma0_vector(ctx):
 def _gs_run(ctx, model: str):
     def run():
         from fidelity.config import parse_scenario
-        from fidelity.run import run_scenario
 
         sc = parse_scenario({
             "name": f"goldreich-sari-{model}", "system": {"G": G},
@@ -170,10 +166,7 @@ def _gs_run(ctx, model: str):
                             "qk_primary": QK_A_GS},
             "run": {"days": GS_DAYS, "output_cadence_s": 600.0, "separation_m": SEP, "primary_period_h": 2.26},
             "hifi": {"order": 2}})
-        res = run_scenario(sc, model=model)
-        if res.status != "completed":
-            raise RuntimeError(f"run {res.status}: {res.message}")
-        return res
+        return _run_completed(sc, model)
 
     return ctx.shared(("gs_run", model), run)
 
@@ -191,13 +184,9 @@ def _gs_adot_error(ctx, model: str):
                                        f"{expect * 3.15576e7 * 1e3:.6g} mm/yr (Q_A/k_A = {QK_A_GS:g})")
 
 
-@register_check("tides.goldreich_sari.simple", "ci",
-                "simple model, two spheres (390 m, 82 m), circular, tide on the spinning primary only (Q_A/k_A = "
-                "1e3), 10 d: |da/dt (linear fit of the osculating a) / Goldreich-Sari da/dt - 1|")
-def _t_gs_simple(ctx):
-    return _gs_adot_error(ctx, "simple")
-
-
-@register_check("tides.goldreich_sari.hifi", "ci", "the same with the hifi model (order 2, two spheres)")
-def _t_gs_hifi(ctx):
-    return _gs_adot_error(ctx, "hifi")
+for _model, _what in (("simple", "simple model, two spheres (390 m, 82 m), circular, tide on the spinning primary "
+                                 "only (Q_A/k_A = 1e3), 10 d: |da/dt (linear fit of the osculating a) / "
+                                 "Goldreich-Sari da/dt - 1|"),
+                      ("hifi", "the same with the hifi model (order 2, two spheres)")):
+    register_check(f"tides.goldreich_sari.{_model}", "ci", _what)(
+        lambda ctx, model=_model: _gs_adot_error(ctx, model))
