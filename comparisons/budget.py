@@ -342,7 +342,7 @@ def tumbling_note(verdict: dict, metrics: Mapping, thresholds: Mapping, ensemble
 # --------------------------------------------------------------------------------------------
 
 
-from .report import _f  # noqa: E402  (one number formatter for report.md and the CLI)
+from .report import fmt_number as _f  # noqa: E402  (one number formatter for report.md and the CLI)
 
 
 def verdict_table_md(ver: Mapping, a: str, b: str) -> list[str]:

@@ -303,19 +303,9 @@ def load_thresholds(path: str | Path | None = None) -> dict:
     ``metric``, ``unit`` and a non-empty ``reason``. A file given by ``path`` may hold either that
     layout or a bare ``version`` + ``[checks.*]`` layout.
     """
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-        import tomli as tomllib
-    if path is None:
-        from importlib import resources
-        src = "fidelity/thresholds.toml"
-        with (resources.files("fidelity") / "thresholds.toml").open("rb") as fh:
-            doc = tomllib.load(fh)
-    else:
-        src = str(path)
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
+    from fidelity.checks.core import read_thresholds_file  # the one reader of the thresholds file
+
+    doc, src = read_thresholds_file(path)
     doc = dict(doc.get("compare", doc))
     if "version" not in doc or "checks" not in doc:
         raise ValueError(f"{src}: thresholds need 'version' and [compare.checks.*] tables")

@@ -18,24 +18,41 @@ from pathlib import Path
 
 import numpy as np
 
+from fidelity.io_util import atomic_path
 from fidelity.units import YEAR_S
 
 from . import metrics as M
 
-__all__ = ["write_figures", "FIGURES"]
+__all__ = ["write_figures", "FIGURES", "pyplot", "save_figure"]
 
 FIGURES = ("energy.png", "euler.png", "differences.png", "libration_envelope.png")
 _STYLE = {0: dict(color="tab:blue", lw=0.6, alpha=0.8), 1: dict(color="tab:orange", lw=0.6)}
 _NAMES = {"simple": "sphere–ellipsoid (simple)", "hifi": "polyhedron–ellipsoid (hifi)"}
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot with the non-interactive Agg backend (imported lazily: DESIGN.md layering)."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
     return plt
+
+
+_plt = pyplot
+
+
+def save_figure(fig, path, dpi: int = 120) -> str:
+    """Write ``fig`` as a PNG to ``path`` atomically (fidelity.io_util.atomic_path) and close it;
+    returns ``str(path)``."""
+    plt = pyplot()
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format="png")
+    finally:
+        plt.close(fig)
+    return str(path)
 
 
 def _name(lab: str) -> str:
@@ -140,8 +157,4 @@ def write_figures(out_dir, t, tables, labels, ref_energies, metrics, extra=None)
 
 
 def _save(fig, path: Path, plt) -> str:
-    tmp = path.with_name(path.name + ".partial.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
-    return str(path)
+    return save_figure(fig, path, 120)

@@ -20,6 +20,8 @@ import numpy as np
 from fidelity.reference import METRICS, REL_METRICS, Reference, check_prefix, reference_differences, reference_table
 from fidelity.units import DAY_S
 
+from .report import fmt_number
+
 __all__ = ["LABEL", "reference_section", "reference_verdict", "record_reference", "write_reference_figure",
            "markdown_section", "limits"]
 
@@ -109,12 +111,11 @@ def reference_energies_J(ref: Reference) -> dict:
 def write_reference_figure(out_dir, ref: Reference, tables: Mapping[str, Mapping], section: dict) -> str:
     """``reference.png``: yaw of the reference and the models, then |model - reference| of yaw,
     position and total energy (log scale) with the checks' limits where defined."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
     from fidelity.reference import reference_state_quantities
+
+    from .plots import pyplot, save_figure
+
+    plt = pyplot()
 
     st = reference_state_quantities(ref)
     c = ref.columns
@@ -147,18 +148,11 @@ def write_reference_figure(out_dir, ref: Reference, tables: Mapping[str, Mapping
     fig.suptitle(f"Models vs the external reference {ref.code} '{ref.name}' (order {ref.order}) at its sample times",
                  fontsize=10)
     fig.tight_layout()
-    path = Path(out_dir) / "reference.png"
-    tmp = path.with_name(path.name + ".partial.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return str(path)
+    return save_figure(fig, Path(out_dir) / "reference.png", dpi=110)
 
 
-def _f(x, fmt=".3g") -> str:
-    if x is None:
-        return "–"
-    return format(float(x), fmt)
+def _f(x, spec=".3g") -> str:
+    return fmt_number(x, spec)
 
 
 def markdown_section(sec: dict) -> str:

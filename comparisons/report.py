@@ -9,19 +9,24 @@ from pathlib import Path
 
 from fidelity.output import write_json_atomic
 
-__all__ = ["write_reports", "markdown"]
+__all__ = ["write_reports", "markdown", "fmt_number"]
 
 
-def _f(x, fmt=".4g") -> str:
+def fmt_number(x, spec: str = ".4g", missing: str = "–") -> str:
+    """A number for report.md, the study summaries and the CLI: ``format(x, spec)``; ``missing`` for
+    None and NaN, ∞/−∞ for infinities, ``str(x)`` for anything that is not a number."""
     if x is None:
-        return "–"
+        return missing
     try:
         xf = float(x)
     except (TypeError, ValueError):
         return str(x)
     if not math.isfinite(xf):
-        return "–" if math.isnan(xf) else ("∞" if xf > 0 else "−∞")
-    return format(xf, fmt)
+        return missing if math.isnan(xf) else ("∞" if xf > 0 else "−∞")
+    return format(xf, spec)
+
+
+_f = fmt_number
 
 
 def write_reports(out_dir, scenario, result, *, models: dict, reference_energies: dict, ref_setup) -> dict:

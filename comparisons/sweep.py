@@ -56,6 +56,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fidelity.io_util import ProgressLine, atomic_write_json
+
 __all__ = [
     "SWEEP_FORMAT",
     "SweepInputError",
@@ -127,24 +129,6 @@ def point_key(point: Mapping) -> str:
 
 def _utc_now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
-
-
-def _atomic_write_json(path: Path, obj: Any) -> None:
-    """Write JSON to ``path`` atomically: temporary file in the same directory, fsync, os.replace."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=1)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
-        raise
 
 
 # ----------------------------------------------------------------------------- worker side
@@ -275,58 +259,27 @@ def _hms(seconds: float | None) -> str:
     return f"{s // 3600:d}:{(s // 60) % 60:02d}:{s % 60:02d}"
 
 
-class _Progress:
-    """Progress line on a stream: in place on a TTY, else one line every ``interval`` s."""
+class _Progress(ProgressLine):
+    """The sweep's progress line (fidelity.io_util.ProgressLine): points finished, failed, ETA."""
 
     def __init__(self, total: int, enabled: bool, interval: float | None, stream=None):
+        super().__init__(stream, interval, enabled=enabled)
         self.total = total
-        self.enabled = enabled
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.interval = interval if interval is not None else (0.2 if self.tty else 5.0)
-        self.t0 = time.monotonic()
-        self.last = -math.inf
-        self.width = 0
 
     def line(self, done: int, failed: int, n_session: int) -> str:
-        elapsed = time.monotonic() - self.t0
+        elapsed = self.elapsed()
         remaining = self.total - done - failed
         eta = remaining * elapsed / n_session if n_session else (0.0 if remaining == 0 else None)
         return (f"sweep {done + failed}/{self.total} finished ({failed} failed) | "
                 f"elapsed {_hms(elapsed)} | left {_hms(eta)}")
 
     def update(self, done: int, failed: int, n_session: int, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if not force and now - self.last < self.interval:
-            return
-        self.last = now
-        text = self.line(done, failed, n_session)
-        if self.tty:
-            pad = max(0, self.width - len(text))
-            self.stream.write("\r" + text + " " * pad)
-            self.width = len(text)
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def message(self, text: str) -> None:
-        if not self.enabled:
-            return
-        if self.tty and self.width:
-            self.stream.write("\n")
-            self.width = 0
-        self.stream.write(text + "\n")
-        self.stream.flush()
+        if self.due(force):
+            self.write(self.line(done, failed, n_session))
 
     def close(self, done: int, failed: int, n_session: int) -> None:
-        if not self.enabled:
-            return
         self.update(done, failed, n_session, force=True)
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+        self.end()
 
 
 # ----------------------------------------------------------------------------- store
@@ -390,7 +343,7 @@ def _write_manifest(store: Path, func_name: str, items, records: dict[str, Point
     manifest = {"format": SWEEP_FORMAT, "func": func_name, "created_utc": created or _utc_now(),
                 "updated_utc": _utc_now(), "n_points": len(items), "status": counts,
                 "points": [{"index": i, "key": k, "params": p} for i, k, p in items]}
-    _atomic_write_json(store / _MANIFEST, manifest)
+    atomic_write_json(store / _MANIFEST, manifest, indent=1, default=None)
 
 
 def _read_manifest(store: Path) -> dict | None:
@@ -538,7 +491,7 @@ def run_sweep(points: list[dict], func: Callable[[dict], dict], store_dir, execu
             out = fut.result()
         rec = {"format": SWEEP_FORMAT, "key": key, "index": i, "params": params,
                "func": fname, "session": session, "attempt": attempt, **out}
-        _atomic_write_json(store / _POINTS_DIR / f"{key}.json", rec)
+        atomic_write_json(store / _POINTS_DIR / f"{key}.json", rec, indent=1, default=None)
         records[key] = _record_from_stored(i, key, params, rec)
         n_session += 1
         if out["status"] == "done":

@@ -25,7 +25,6 @@ Everything is SI; years and degrees appear only in plots and summaries.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +33,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from fidelity.config import ConfigError, Scenario, load_scenario
+from fidelity.io_util import atomic_write_json, atomic_write_text
+
+from comparisons.plots import pyplot, save_figure  # noqa: F401 - the studies' figure helpers
 from fidelity.units import YEAR_S
 
 __all__ = [
@@ -55,6 +57,7 @@ __all__ = [
     "write_json",
     "write_text",
     "pyplot",
+    "save_figure",
     "last_time_above",
     "secular_slope",
 ]
@@ -473,32 +476,17 @@ def secular_slope(t: np.ndarray, y: np.ndarray, t_from: float) -> tuple[float, f
 
 
 def write_json(path: Path, obj: Any) -> Path:
-    """Write JSON atomically (fidelity.output.write_json_atomic: temporary file + os.replace)."""
-    from fidelity.output import write_json_atomic
-
-    return write_json_atomic(path, obj)
+    """Write JSON atomically (fidelity.io_util.atomic_write_json: temporary file, fsync, os.replace)."""
+    return atomic_write_json(path, obj)
 
 
 def write_text(path: Path, text: str) -> Path:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
-
-
-def pyplot():
-    """matplotlib.pyplot with the non-interactive Agg backend (imported lazily: DESIGN.md layering)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
+    """Write text atomically (fidelity.io_util.atomic_write_text)."""
+    return atomic_write_text(path, text)
 
 
 def fmt(x: float | None, spec: str = ".4g") -> str:
-    """Format a number for the Markdown summaries (None/NaN -> 'n/a')."""
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "n/a"
-    return format(x, spec)
+    """Format a number for the Markdown summaries (None/NaN -> 'n/a'; comparisons.report.fmt_number)."""
+    from comparisons.report import fmt_number
+
+    return fmt_number(x, spec, missing="n/a")

@@ -16,7 +16,7 @@ import numpy as np
 from fidelity import analytic as an
 from fidelity.units import YEAR_S
 
-from ._common import StudyOptions, default_mesh, last_time_above, run_points, secular_slope, series_point, write_json
+from ._common import StudyOptions, save_figure, default_mesh, last_time_above, run_points, secular_slope, series_point, write_json
 
 DEFAULT_YEARS = 200.0
 N_BINS = 1000
@@ -169,9 +169,6 @@ def band(ax, res: dict, name: str, *, scale: float = 1.0, norm: float | None = N
 
 
 def save(fig, path) -> str:
+    """Lay out ``fig`` and write it (150 dpi, atomically; comparisons.plots.save_figure)."""
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, dpi=150)

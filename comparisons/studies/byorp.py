@@ -19,7 +19,7 @@ import numpy as np
 from fidelity import analytic as an
 from fidelity.config import ConfigError
 
-from ._common import STABLE_SHAPE, StudyOptions, fmt, pyplot, study_scenario, write_json, write_text
+from ._common import STABLE_SHAPE, StudyOptions, fmt, pyplot, save_figure, study_scenario, write_json, write_text
 
 NAME = "byorp"
 B_RANGE = (1e-4, 3e-2)
@@ -70,8 +70,7 @@ def plot(data: dict, path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    save_figure(fig, path, dpi=150)
 
 
 def run(opts: StudyOptions) -> dict:

@@ -31,7 +31,7 @@ import numpy as np
 from fidelity.config import ConfigError
 from fidelity.units import DEG
 
-from ._common import STABLE_SHAPE, StudyOptions, fmt, pyplot, study_scenario, write_json, write_text
+from ._common import STABLE_SHAPE, StudyOptions, fmt, pyplot, save_figure, study_scenario, write_json, write_text
 
 NAME = "dissipation-rates"
 DELTA_REF_DEG = 32.0
@@ -115,8 +115,7 @@ def plot(data: dict, d) -> list:
     ax.legend(fontsize=8)
     fig.tight_layout()
     p = d / "dissipation_vs_separation.png"
-    fig.savefig(p, dpi=150)
-    plt.close(fig)
+    save_figure(fig, p, dpi=150)
     files.append(p)
     o = data["vs_delta"]
     fig, ax = plt.subplots(figsize=(5.0, 3.8))
@@ -133,8 +132,7 @@ def plot(data: dict, d) -> list:
     ax.legend(fontsize=8)
     fig.tight_layout()
     p = d / "dissipation_vs_offset.png"
-    fig.savefig(p, dpi=150)
-    plt.close(fig)
+    save_figure(fig, p, dpi=150)
     files.append(p)
     return files
 

@@ -42,7 +42,7 @@ from fidelity.config import ConfigError
 from fidelity.epoch import seconds_between
 from fidelity.units import DAY_S, HOUR_S
 
-from ._common import StudyOptions, fmt, pyplot, write_json, write_text
+from ._common import StudyOptions, fmt, pyplot, save_figure, write_json, write_text
 
 try:  # Python >= 3.11
     import tomllib
@@ -465,8 +465,7 @@ def plot_posterior(po: dict, x, params, d: Path, obs_name: str) -> str:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     p = d / "hera_posterior.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    save_figure(fig, p, dpi=120)
     return str(p)
 
 
@@ -498,8 +497,7 @@ def plot_detectability(det: dict, d: Path) -> str:
     fig.suptitle("Detectability of Q_B/k_B with Hera (256-member forecast, leave-one-out injections)", fontsize=10)
     fig.tight_layout()
     p = d / "hera_detectability.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    save_figure(fig, p, dpi=120)
     return str(p)
 
 

@@ -57,7 +57,7 @@ from fidelity.config import ConfigError, load_scenario
 from fidelity.epoch import decimal_year, parse_epoch, seconds_between, to_utc
 from fidelity.units import DAY_S, DEG, HOUR_S, YEAR_S
 
-from ._common import StudyOptions, fmt, pyplot, run_points, stream_run, write_json, write_text
+from ._common import StudyOptions, fmt, pyplot, save_figure, run_points, stream_run, write_json, write_text
 
 NAME = "hera-forecast"
 SCENARIO = "didymos-post-dart"
@@ -438,8 +438,7 @@ def plot_key(rows, d: Path, arrival: str) -> str:
     ax.set_ylim(0, 1.15 * top)
     p = d / "hera_libration_vs_qk.png"
     fig.tight_layout()
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
+    save_figure(fig, p, dpi=130)
     return str(p)
 
 
@@ -483,8 +482,7 @@ def plot_distributions(rows, d: Path, arrival: str) -> str:
                  f"{ntum / max(1, len(rows)):.2f} (max |roll|,|pitch| > {TUMBLE_DEG:g} deg)", fontsize=10)
     fig.tight_layout()
     p = d / "hera_arrival_distributions.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    save_figure(fig, p, dpi=120)
     return str(p)
 
 
@@ -526,15 +524,13 @@ def plot_survey_change(rows, d: Path, survey_days: float) -> str:
     fig.suptitle(f"Change during the {survey_days:g}-day survey (end − arrival, 14-day windows), planar members",
                  fontsize=10)
     p = d / "hera_survey_change.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    save_figure(fig, p, dpi=120)
     return str(p)
 
 
 def plot_timeline(rows, d: Path, epoch: str, t_arr: float, t_end: float) -> str:
     """Libration envelope (bin max) against the calendar date, ensemble bands per Q_B/k_B decade."""
     plt = pyplot()
-    import datetime as _dt  # noqa: F401  (dates via fidelity.epoch)
 
     fig, ax = plt.subplots(figsize=(9, 5))
     e0 = parse_epoch(epoch)
@@ -569,8 +565,7 @@ def plot_timeline(rows, d: Path, epoch: str, t_arr: float, t_end: float) -> str:
         ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13))
     fig.subplots_adjust(left=0.07, right=0.98, top=0.93, bottom=0.22)
     p = d / "hera_libration_timeline.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    save_figure(fig, p, dpi=120)
     return str(p)
 
 

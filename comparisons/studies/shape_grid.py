@@ -39,7 +39,7 @@ import numpy as np
 from fidelity.config import ConfigError
 from fidelity.units import YEAR_S
 
-from ._common import (StudyOptions, WindowStats, default_mesh, fmt, pyplot, run_points, stream_run,
+from ._common import (StudyOptions, WindowStats, default_mesh, fmt, pyplot, save_figure, run_points, stream_run,
                       study_scenario, write_json, write_text)
 
 NAME = "shape-grid"
@@ -222,8 +222,7 @@ def plot_maps(rows, ab, bc, d, title_suffix: str) -> list:
         ax.set_title(title + title_suffix, fontsize=9)
         fig.tight_layout()
         p = d / fname
-        fig.savefig(p, dpi=150)
-        plt.close(fig)
+        save_figure(fig, p, dpi=150)
         files.append(p)
 
     one("lib_initial_rad", "lib_max.png", "libration amplitude, first year [deg]", 180 / math.pi,
@@ -250,8 +249,7 @@ def plot_maps(rows, ab, bc, d, title_suffix: str) -> list:
         ax.set_title(f"{lab} amplitude" + title_suffix, fontsize=9)
     fig.tight_layout()
     p = d / "euler_amplitudes.png"
-    fig.savefig(p, dpi=150)
-    plt.close(fig)
+    save_figure(fig, p, dpi=150)
     files.append(p)
     return files
 

@@ -126,7 +126,7 @@ def compare(first_dir, second_dir, out_dir, compute_missing: bool = False, worke
 def _plot(first, second, keys, stab, damp, path, m1, m2):
     from matplotlib.lines import Line2D
 
-    from ._common import pyplot
+    from ._common import pyplot, save_figure
 
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.6))
@@ -166,8 +166,7 @@ def _plot(first, second, keys, stab, damp, path, m1, m2):
         ax.set_ylim(0.98, 1.52)
     fig.suptitle(f"shape-grid classes, {m1} vs {m2} ({len(keys)} shapes)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    save_figure(fig, path, dpi=150)
 
 
 def render_complete_subgrid(study_dir, out_dir, n: int = DEFAULT_GRID, title: str = "") -> tuple[int, list]:

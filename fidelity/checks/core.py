@@ -34,6 +34,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
+from fidelity.io_util import atomic_path
+
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
@@ -99,6 +101,29 @@ class Thresholds:
             raise CheckError(f"thresholds file {self.source} has no entry for check '{name}'") from None
 
 
+def read_thresholds_file(path: str | os.PathLike | None = None) -> tuple[dict, str]:
+    """The parsed TOML of a thresholds file and its name for messages: ``path``, or the packaged
+    ``fidelity/thresholds.toml`` (both tables: ``[checks]`` of this module and ``[compare]`` of
+    comparisons.metrics). Raises CheckError for a missing file or invalid TOML."""
+    if path is None:
+        entry = resources.files("fidelity") / "thresholds.toml"
+        source = "fidelity/thresholds.toml"
+        try:
+            with entry.open("rb") as fh:
+                return tomllib.load(fh), source
+        except FileNotFoundError:
+            raise CheckError("the packaged fidelity/thresholds.toml is missing") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise CheckError(f"{source}: invalid TOML: {exc}") from None
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh), str(path)
+    except FileNotFoundError:
+        raise CheckError(f"thresholds file not found: '{path}'") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CheckError(f"{path}: invalid TOML: {exc}") from None
+
+
 def load_thresholds(path: str | os.PathLike | None = None) -> Thresholds:
     """Read and validate the thresholds file (default: the packaged ``fidelity/thresholds.toml``).
 
@@ -116,23 +141,7 @@ def load_thresholds(path: str | os.PathLike | None = None) -> Thresholds:
         Missing file, invalid TOML, a missing ``version``, or an entry without a finite ``value``,
         a ``unit`` or a non-empty ``reason`` (the message names the entry and the field).
     """
-    if path is None:
-        entry = resources.files("fidelity") / "thresholds.toml"
-        source = "fidelity/thresholds.toml"
-        try:
-            with entry.open("rb") as fh:
-                doc = tomllib.load(fh)
-        except FileNotFoundError:
-            raise CheckError("the packaged fidelity/thresholds.toml is missing") from None
-    else:
-        source = str(path)
-        try:
-            with open(path, "rb") as fh:
-                doc = tomllib.load(fh)
-        except FileNotFoundError:
-            raise CheckError(f"thresholds file not found: '{path}'") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise CheckError(f"{path}: invalid TOML: {exc}") from None
+    doc, source = read_thresholds_file(path)
     if "version" not in doc or not str(doc["version"]).strip():
         raise CheckError(f"{source}: top-level key 'version' is missing")
     extra = set(doc) - {"version", "checks", "compare"}  # [compare]: comparisons/metrics.py
@@ -422,11 +431,8 @@ def write_junit(results: list[CheckResult], path: str | os.PathLike, *, tier: st
             ET.SubElement(case, "skipped", {"message": r.message})
         ET.SubElement(case, "system-out").text = detail
     path = Path(path)
-    if path.parent and not path.parent.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
     return path
 
 
