@@ -57,6 +57,10 @@ __all__ = [
     "write_json",
     "write_text",
     "pyplot",
+    "model_text",
+    "overrides_text",
+    "sweep_text",
+    "finish_study",
     "save_figure",
     "last_time_above",
     "secular_slope",
@@ -483,6 +487,30 @@ def write_json(path: Path, obj: Any) -> Path:
 def write_text(path: Path, text: str) -> Path:
     """Write text atomically (fidelity.io_util.atomic_write_text)."""
     return atomic_write_text(path, text)
+
+
+def model_text(opts: StudyOptions) -> str:
+    """The summary.md phrase naming the model: "Model `simple`" or "Model `hifi` order 4"."""
+    return f"Model `{opts.model}`" + (f" order {opts.order}" if opts.model == "hifi" else "")
+
+
+def overrides_text(opts: StudyOptions) -> str:
+    """The ``--set`` overrides of a study for summary.md (``none`` without any)."""
+    return str(dict(opts.overrides) or "none")
+
+
+def sweep_text(sweep) -> str:
+    """Point counts of a finished (or interrupted) sweep for summary.md."""
+    return f"{sweep.n_done} done, {sweep.n_failed} failed, {sweep.n_pending} pending"
+
+
+def finish_study(d: Path, md: str, files: Sequence, *, ok: bool, summary: Any, **extra) -> dict:
+    """Write ``d/summary.md`` and return the study's result, the same keys for every study:
+    ``ok`` (all points finished and the study's own criterion, if any, met), ``files`` (every file
+    written, summary.md last, as str), ``summary`` (the study's summary data) and ``data`` (the same
+    object, the name some studies used first), plus study-specific ``extra`` keys."""
+    paths = [str(f) for f in files] + [str(write_text(Path(d) / "summary.md", md))]
+    return {"ok": bool(ok), "files": paths, "summary": summary, "data": summary, **extra}
 
 
 def fmt(x: float | None, spec: str = ".4g") -> str:

@@ -19,7 +19,8 @@ import numpy as np
 from fidelity import analytic as an
 from fidelity.config import ConfigError
 
-from ._common import STABLE_SHAPE, StudyOptions, fmt, pyplot, save_figure, study_scenario, write_json, write_text
+from ._common import (STABLE_SHAPE, StudyOptions, finish_study, fmt, pyplot, save_figure, study_scenario,
+                      write_json)
 
 NAME = "byorp"
 B_RANGE = (1e-4, 3e-2)
@@ -117,5 +118,4 @@ B ∈ [1e-3, 1e-2] maps to Q_A/k_A ∈ [{lik[1]:.2g}, {lik[0]:.2g}] on the nomin
 
 Files: `byorp.json` (curve, envelope, nominal points), `byorp_B_vs_QAkA.png`.
 """
-    files.append(write_text(d / "summary.md", md))
-    return {"ok": True, "files": [str(f) for f in files], "data": data}
+    return finish_study(d, md, files, ok=True, summary=data)

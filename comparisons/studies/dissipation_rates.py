@@ -31,7 +31,8 @@ import numpy as np
 from fidelity.config import ConfigError
 from fidelity.units import DEG
 
-from ._common import STABLE_SHAPE, StudyOptions, fmt, pyplot, save_figure, study_scenario, write_json, write_text
+from ._common import (STABLE_SHAPE, StudyOptions, finish_study, fmt, pyplot, save_figure, study_scenario,
+                      write_json)
 
 NAME = "dissipation-rates"
 DELTA_REF_DEG = 32.0
@@ -195,5 +196,4 @@ for this figure is not stated.
 
 Files: `dissipation_rates.json`, `dissipation_vs_separation.png`, `dissipation_vs_offset.png`.
 """
-    files.append(write_text(d / "summary.md", md))
-    return {"ok": True, "files": [str(f) for f in files], "data": data}
+    return finish_study(d, md, files, ok=True, summary=data)

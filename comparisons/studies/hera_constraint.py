@@ -42,7 +42,7 @@ from fidelity.config import ConfigError
 from fidelity.epoch import seconds_between
 from fidelity.units import DAY_S, HOUR_S
 
-from ._common import StudyOptions, fmt, pyplot, save_figure, write_json, write_text
+from ._common import StudyOptions, finish_study, fmt, pyplot, save_figure, write_json
 
 try:  # Python >= 3.11
     import tomllib
@@ -588,5 +588,4 @@ Leave-one-out calibration on this ensemble (σ = {cal['sigma_deg']}°, {cal['n']
 
 Figures: `hera_posterior.png`, `hera_detectability.png`; data: `constraint.json`.
 """
-    files.append(str(write_text(d / "summary.md", md)))
-    return {"ok": True, "files": files, "summary": summary}
+    return finish_study(d, md, files, ok=True, summary=summary)

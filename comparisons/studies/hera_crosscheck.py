@@ -29,7 +29,7 @@ import numpy as np
 from fidelity.config import ConfigError
 from fidelity.units import DAY_S
 
-from ._common import StudyOptions, fmt, write_json, write_text
+from ._common import StudyOptions, finish_study, fmt, write_json
 
 NAME = "hera-crosscheck"
 #: Libration-amplitude agreement of a planar member, set before the runs: the harness's theta3
@@ -160,5 +160,4 @@ Tumbling member, ensemble of {ev['n'] if ev else 0} (tilt ± {PERTURB_DEG}°): t
 
 Overall: {'the forecast conclusions hold in hifi' if summary['pass'] else 'see the failing rows'}.
 """
-    files.append(str(write_text(d / "summary.md", md)))
-    return {"ok": bool(summary["pass"]), "files": files, "summary": summary}
+    return finish_study(d, md, files, ok=summary["pass"], summary=summary)

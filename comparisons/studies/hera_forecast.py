@@ -57,7 +57,7 @@ from fidelity.config import ConfigError, load_scenario
 from fidelity.epoch import decimal_year, parse_epoch, seconds_between, to_utc
 from fidelity.units import DAY_S, DEG, HOUR_S, YEAR_S
 
-from ._common import StudyOptions, fmt, pyplot, save_figure, run_points, stream_run, write_json, write_text
+from ._common import StudyOptions, finish_study, fmt, pyplot, run_points, save_figure, stream_run, write_json
 
 NAME = "hera-forecast"
 SCENARIO = "didymos-post-dart"
@@ -670,5 +670,4 @@ measured −33.25 min ± 1.5 s (Naidu et al. 2024; −32.7 min ± 16 s at once).
 Figures: `hera_libration_vs_qk.png` (key figure), `hera_arrival_distributions.png`, `hera_survey_change.png`,
 `hera_libration_timeline.png`; data: `forecast.json` (per-member table), `sweep/` (per-member bins, resumable).
 """
-    files.append(str(write_text(d / "summary.md", md)))
-    return {"ok": sweep.complete and not sweep.interrupted, "files": files, "summary": summary}
+    return finish_study(d, md, files, ok=sweep.complete and not sweep.interrupted, summary=summary)

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 
 from . import _series as S
-from ._common import STABLE_SHAPE, StudyOptions, pyplot, write_json, write_text
+from ._common import (STABLE_SHAPE, StudyOptions, finish_study, model_text, overrides_text, pyplot,
+                      sweep_text, write_json)
 
 NAME = "integrator-check"
 #: Paper: energy conserved "to within 5e-5 %" over 200 yr (Meyer+23 §3.4; note §G acceptance).
@@ -79,13 +80,12 @@ def run(opts: StudyOptions) -> dict:
     files.append(str(d / "integrator_check.json"))
     md = f"""# Study integrator-check — energy over {years:g} years (Meyer+23 §3.4)
 
-Model `{opts.model}`{' order ' + str(opts.order) if opts.model == 'hifi' else ''}; stable secondary 1.2/1.1, beta = 3;
-overrides {dict(opts.overrides) or 'none'}; sweep: {sweep.n_done} done, {sweep.n_failed} failed.
+{model_text(opts)}; stable secondary 1.2/1.1, beta = 3;
+overrides {overrides_text(opts)}; sweep: {sweep_text(sweep)}.
 
 {chr(10).join(lines)}
 
 Paper: the non-dissipative energy is conserved to 5e-5 % (5e-7) over 200 yr with its Adams–Bashforth–Moulton
 integrator. Errors here are relative to |E_free(0)| (orbit + secondary), as in the fidelity-check catalogue. Files: `integrator_check.png`, `integrator_check.json`, `series.json`.
 """
-    files.append(str(write_text(d / "summary.md", md)))
-    return {"ok": bool(passed) and sweep.complete, "files": files, "data": out}
+    return finish_study(d, md, files, ok=bool(passed) and sweep.complete, summary=out)

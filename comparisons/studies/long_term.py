@@ -20,7 +20,8 @@ import numpy as np
 
 
 from . import _series as S
-from ._common import ENERGY_COLUMNS, STABLE_SHAPE, UNSTABLE_SHAPE, StudyOptions, fmt, pyplot, write_json, write_text
+from ._common import (ENERGY_COLUMNS, STABLE_SHAPE, StudyOptions, UNSTABLE_SHAPE, finish_study, fmt,
+                      model_text, overrides_text, pyplot, sweep_text, write_json)
 
 NAME = "long-term"
 RUNS = [{"label": "stable", "a_over_b": STABLE_SHAPE[0], "b_over_c": STABLE_SHAPE[1]},
@@ -142,9 +143,9 @@ def run(opts: StudyOptions) -> dict:
                        f"shape {'tumbling' if summary['unstable']['tumbling'] else 'PLANAR'} in the first year.")
     md = f"""# Study long-term — {years:g}-year runs of the stable and unstable secondaries (Meyer+23 §4)
 
-Model `{opts.model}`{' order ' + str(opts.order) if opts.model == 'hifi' else ''}; beta = 3, Q_A/k_A = 1e5,
-Q_B/k_B = 2.5e4, tides + NPA; overrides {dict(opts.overrides) or 'none'}; sweep: {sweep.n_done} done,
-{sweep.n_failed} failed, {sweep.n_pending} pending.
+{model_text(opts)}; beta = 3, Q_A/k_A = 1e5,
+Q_B/k_B = 2.5e4, tides + NPA; overrides {overrides_text(opts)}; sweep:
+{sweep_text(sweep)}.
 
 | run | status | first-year roll/pitch | Phi0 [deg] | libration t_1/e [yr] | J–S t_1/e [yr] | e-excess t_1/e [yr] | G–S e-fold [yr] | da/dt (2nd half) [mm/yr] | G–S da/dt [mm/yr] |
 |---|---|---|---|---|---|---|---|---|---|
@@ -157,5 +158,4 @@ the envelope minus the pre-impact equilibrium e). Energies are normalised by the
 equilibrium values. Figures: `energy_<run>.png`, `elements_<run>.png`, `analytic_<run>_orbit.png`,
 `analytic_<run>_lib.png`; data: `series.json` (binned series of every run), `long_term_summary.json`.
 """
-    files.append(str(write_text(d / "summary.md", md)))
-    return {"ok": sweep.complete and not sweep.interrupted, "files": files, "summary": summary}
+    return finish_study(d, md, files, ok=sweep.complete and not sweep.interrupted, summary=summary)

@@ -20,7 +20,8 @@ import math
 
 
 from . import _series as S
-from ._common import STABLE_SHAPE, UNSTABLE_SHAPE, StudyOptions, pyplot, write_json, write_text
+from ._common import (STABLE_SHAPE, StudyOptions, UNSTABLE_SHAPE, finish_study, model_text, overrides_text,
+                      pyplot, sweep_text, write_json)
 
 NAME = "other-shapes"
 SHAPES = [(1.1, 1.0), (1.3, 1.1), (1.5, 1.05), (1.3, 1.4), (1.45, 1.25), (1.5, 1.5)]
@@ -79,8 +80,8 @@ def run(opts: StudyOptions) -> dict:
                    f"{'; some did not settle within the run: lower bounds' if any(summary[k]['libration']['t_1e_yr'] is None for k in summary) else ''}).")
     md = f"""# Study other-shapes — libration damping of more secondary shapes (Meyer+23 Appendix)
 
-Model `{opts.model}`{' order ' + str(opts.order) if opts.model == 'hifi' else ''}; {years:g} yr; beta = 3; nominal Q/k;
-overrides {dict(opts.overrides) or 'none'}; sweep: {sweep.n_done} done, {sweep.n_failed} failed, {sweep.n_pending} pending.
+{model_text(opts)}; {years:g} yr; beta = 3; nominal Q/k;
+overrides {overrides_text(opts)}; sweep: {sweep_text(sweep)}.
 
 | shape a/b/b/c | S | class (first-year max roll/pitch, deg) | Phi0 [deg] | t_1/e [yr] | final envelope [deg] |
 |---|---|---|---|---|---|
@@ -90,5 +91,4 @@ overrides {dict(opts.overrides) or 'none'}; sweep: {sweep.n_done} done, {sweep.n
 
 Files: `other_shapes.png` (the six shapes), `other_shapes_summary.json`, `series.json` (all eight runs).
 """
-    files.append(str(write_text(d / "summary.md", md)))
-    return {"ok": sweep.complete and not sweep.interrupted, "files": files, "summary": summary}
+    return finish_study(d, md, files, ok=sweep.complete and not sweep.interrupted, summary=summary)

@@ -17,7 +17,8 @@ from __future__ import annotations
 import math
 
 from . import _series as S
-from ._common import STABLE_SHAPE, UNSTABLE_SHAPE, StudyOptions, pyplot, write_json, write_text
+from ._common import (STABLE_SHAPE, StudyOptions, UNSTABLE_SHAPE, finish_study, model_text, overrides_text,
+                      pyplot, sweep_text, write_json)
 
 NAME = "qk"
 VALUES = (1e4, 1e5, 1e6)
@@ -115,8 +116,8 @@ def run(opts: StudyOptions) -> dict:
     files.append(str(d / "qk_summary.json"))
     md = f"""# Study qk — effect of the tidal parameters (Meyer+23 §8)
 
-Model `{opts.model}`{' order ' + str(opts.order) if opts.model == 'hifi' else ''}; {years:g} yr; beta = 3; overrides
-{dict(opts.overrides) or 'none'}; sweep: {sweep.n_done} done, {sweep.n_failed} failed, {sweep.n_pending} pending.
+{model_text(opts)}; {years:g} yr; beta = 3; overrides
+{overrides_text(opts)}; sweep: {sweep_text(sweep)}.
 
 | shape | varied (other = 1e5) | libration t_1/e [yr] | e-excess t_1/e [yr] | da/dt, 2nd half [mm/yr] |
 |---|---|---|---|---|
@@ -129,5 +130,4 @@ Q_B/k_B, while the secular trend of the orbit, i.e. semimajor axis expansion, is
 Figures: `qk_<shape>_primary.png` (vary Q_A/k_A), `qk_<shape>_secondary.png` (vary Q_B/k_B); data:
 `series.json`, `qk_summary.json`.
 """
-    files.append(str(write_text(d / "summary.md", md)))
-    return {"ok": sweep.complete and not sweep.interrupted, "files": files, "summary": summary}
+    return finish_study(d, md, files, ok=sweep.complete and not sweep.interrupted, summary=summary)

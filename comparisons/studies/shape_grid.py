@@ -39,8 +39,8 @@ import numpy as np
 from fidelity.config import ConfigError
 from fidelity.units import YEAR_S
 
-from ._common import (StudyOptions, WindowStats, default_mesh, fmt, pyplot, save_figure, run_points, stream_run,
-                      study_scenario, write_json, write_text)
+from ._common import (StudyOptions, WindowStats, default_mesh, finish_study, fmt, model_text, overrides_text,
+                      pyplot, run_points, save_figure, stream_run, study_scenario, write_json)
 
 NAME = "shape-grid"
 DEFAULT_YEARS = 5.0
@@ -325,9 +325,9 @@ def run(opts: StudyOptions) -> dict:
                        f"and negative for {100 * frac(tum, 'lib_change_rad', -1):.0f}% (paper: no systematic trend).")
     md = f"""# Study shape-grid — {years:g}-year maps over a/b x b/c (Meyer+23 §6, Fig. 1)
 
-Model `{opts.model}`{' order ' + str(opts.order) if opts.model == 'hifi' else ''}; {n} x {n} grid, a/b in
+{model_text(opts)}; {n} x {n} grid, a/b in
 [{ab[0]:g}, {ab[-1]:g}], b/c in [{bc[0]:g}, {bc[-1]:g}]; {years:g} yr per point; beta = 3; overrides
-{dict(opts.overrides) or 'none'}. Points: {res.n_done} done, {res.n_failed} failed, {res.n_pending} pending
+{overrides_text(opts)}. Points: {res.n_done} done, {res.n_failed} failed, {res.n_pending} pending
 (this session computed {res.n_computed} in {res.elapsed_s:.1f} s wall;
 mean point wall time {fmt(float(np.mean(wall)) if wall else None, '.3g')} s).
 
@@ -347,11 +347,10 @@ in SI/radians, status, errors), `lib_max.png`, `lib_delta.png`, `EB_delta.png`, 
         md += "\nFailed points:\n" + "\n".join(
             f"- {r.params['a_over_b']}/{r.params['b_over_c']}: {r.error['message'] if r.error else ''}"
             for r in res.failures()) + "\n"
-    files.append(write_text(d / "summary.md", md))
-    write_json(d / "shape_grid_summary.json", {
+    files.append(write_json(d / "shape_grid_summary.json", {
         "grid": n, "years": years, "model": opts.model, "order": opts.order, "a_over_b": ab, "b_over_c": bc,
         "n_done": res.n_done, "n_failed": res.n_failed, "n_pending": res.n_pending, "elapsed_s": res.elapsed_s,
         "n_computed": res.n_computed, "tumble_threshold_deg": TUMBLE_DEG,
-        "stable_point": st, "unstable_point": un, "interrupted": res.interrupted})
-    return {"ok": res.complete and not res.interrupted, "files": [str(f) for f in files], "sweep": res,
-            "rows": rows, "a_over_b": ab, "b_over_c": bc}
+        "stable_point": st, "unstable_point": un, "interrupted": res.interrupted}))
+    return finish_study(d, md, files, ok=res.complete and not res.interrupted, summary=rows, sweep=res,
+                        rows=rows, a_over_b=ab, b_over_c=bc)

@@ -12,6 +12,7 @@ from typing import Mapping
 import numpy as np
 
 from fidelity.config import parse_scenario
+from fidelity.io_util import atomic_path, atomic_write_text
 from fidelity.reference.format import (PLAIN_COLUMNS, REFERENCE_COLUMNS, Reference, ReferenceError, _body_section,
                                        _keys, load_reference)
 from fidelity.reference.replay import state_from_reference
@@ -157,9 +158,7 @@ def convert_trajectory(trajectory: str | os.PathLike, inputs: str | os.PathLike 
                 "T_A_J": d["energy_primary_J"], "T_B_J": d["energy_secondary_J"], "E_J": d["energy_total_J"],
                 "HN_x": d["Hx"], "HN_y": d["Hy"], "HN_z": d["Hz"]})
     _write_csv_gz(data_path, raw)
-    tmpj = out_json.with_name(out_json.name + ".partial")
-    tmpj.write_text(json.dumps(doc, indent=1))
-    os.replace(tmpj, out_json)
+    atomic_write_text(out_json, json.dumps(doc, indent=1))
     load_reference(out_json)  # the written pair must read back
     return out_json, data_path
 
@@ -186,11 +185,9 @@ def _write_csv_gz(path: Path, cols: Mapping[str, np.ndarray]) -> None:
     """CSV with REFERENCE_COLUMNS in order, 17 significant digits (exact float64 round trip), gzip,
     written to a temporary name and renamed."""
     M = np.column_stack([np.asarray(cols[c], float) for c in REFERENCE_COLUMNS])
-    tmp = path.with_name(path.name + ".partial")
-    with gzip.open(tmp, "wt") as fh:
+    with atomic_path(path) as tmp, gzip.open(tmp, "wt") as fh:
         fh.write(",".join(REFERENCE_COLUMNS) + "\n")
         np.savetxt(fh, M, delimiter=",", fmt="%.17g")
-    os.replace(tmp, path)
 
 
 # --------------------------------------------------------------------------------------------
