@@ -23,7 +23,7 @@ from pathlib import Path
 
 from fidelity import __version__
 from fidelity.config import ConfigError, builtin_scenarios, load_scenario, parse_override
-from fidelity.units import YEAR_S, rad_to_deg
+from fidelity.units import DEG, YEAR_S
 
 __all__ = ["main", "build_parser"]
 
@@ -191,7 +191,7 @@ def _print_summary(res) -> None:
         lines.append(f"tidal work    : {tb['tidal_work_J']:.6g} J vs energy change {tb['energy_change_J']:.6g} J")
     if f:
         lines.append(f"final         : a = {f['a_m']:.6f} m, e = {f['e']:.6f}, "
-                     f"libration amplitude = {rad_to_deg(f['libration_amplitude_rad']):.4f} deg "
+                     f"libration amplitude = {f['libration_amplitude_rad'] / DEG:.4f} deg "
                      f"(max over the last {f['libration_window_s'] / YEAR_S:.3g} yr)")
     if s["run"].get("epoch_utc"):
         lines.append(f"calendar      : {s['run']['epoch_utc']} (t = 0) to {s['run']['end_utc']} (UTC)")

@@ -14,8 +14,6 @@ slices ``R`` ... ``WB``.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
 N_STATE = 20
@@ -30,17 +28,6 @@ QB = slice(13, 17)
 WB = slice(17, 20)
 
 SLICES = {"R": R, "V": V, "QA": QA, "WA": WA, "QB": QB, "WB": WB}
-
-
-class StateParts(NamedTuple):
-    """Named views of one state vector (see module docstring for frames and units)."""
-
-    R: np.ndarray
-    V: np.ndarray
-    QA: np.ndarray
-    WA: np.ndarray
-    QB: np.ndarray
-    WB: np.ndarray
 
 
 class StateError(ValueError):
@@ -89,14 +76,6 @@ def pack_state(R, V, QA=(1.0, 0.0, 0.0, 0.0), WA=(0.0, 0.0, 0.0),
 
 # module-level aliases so pack_state's local names do not shadow the public slices
 R_, V_, QA_, WA_, QB_, WB_ = R, V, QA, WA, QB, WB
-
-
-def unpack(y) -> StateParts:
-    """Named views (not copies) of a (20,) state, or of the last axis of an (n, 20) array."""
-    y = np.asarray(y)
-    if y.shape[-1] != N_STATE:
-        raise StateError(f"state must have last dimension {N_STATE}, got shape {y.shape}")
-    return StateParts(y[..., R_], y[..., V_], y[..., QA_], y[..., WA_], y[..., QB_], y[..., WB_])
 
 
 def check_state(y) -> np.ndarray:

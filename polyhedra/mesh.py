@@ -485,11 +485,6 @@ class Polyhedron:
         return inertia_tensor(shift_integrals(self._T2, self.centroid, 2))
 
     @property
-    def principal_moments(self) -> np.ndarray:
-        """Eigenvalues of :attr:`inertia`, ascending [m^5 per unit density]."""
-        return np.linalg.eigvalsh(self.inertia)
-
-    @property
     def radius_eq(self) -> float:
         """Volume-equivalent radius ``(3 V / 4 pi)^(1/3)`` [m]."""
         return float((3.0 * self.volume / (4.0 * math.pi)) ** (1.0 / 3.0))

@@ -7,6 +7,7 @@ import numba
 import numpy as np
 import pytest
 import trimesh
+from _helpers import random_rotation as _random_rotation
 
 from polyhedra.integrals import (
     IntegralsError,
@@ -38,14 +39,6 @@ def _abs_det_faces(V, F):
     G = F.copy()
     G[D < 0] = G[D < 0][:, ::-1]
     return G, D
-
-
-def _random_rotation(seed):
-    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
-    q = q * np.sign(np.diag(r))
-    if np.linalg.det(q) < 0:
-        q[:, 0] = -q[:, 0]
-    return q
 
 
 def _per_order_close(A, B, order, rtol, length=0.0):

@@ -6,6 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 import trimesh
+from _helpers import random_rotation as _random_rotation
 
 from polyhedra.mesh import (
     DegenerateFaceError,
@@ -40,14 +41,6 @@ needs_radar = pytest.mark.skipif(RADAR is None, reason=f"{RADAR_PRIMARY_RELPATH}
 def _cube(shift=(0.0, 0.0, 0.0)):
     m = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
     return np.asarray(m.vertices, float) + np.asarray(shift), np.asarray(m.faces, np.int64)
-
-
-def _random_rotation(seed):
-    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
-    q = q * np.sign(np.diag(r))
-    if np.linalg.det(q) < 0:
-        q[:, 0] = -q[:, 0]
-    return q
 
 
 # ------------------------------------------------------------------------------- validation

@@ -54,16 +54,6 @@ def quat_deriv_s(w, x, y, z, ox, oy, oz):
 
 
 @njit(cache=True)
-def quat_normalise(q):
-    """Return q / |q| (new array)."""
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    out = np.empty(4)
-    for i in range(4):
-        out[i] = q[i] / n
-    return out
-
-
-@njit(cache=True)
 def quat_to_dcm(q):
     """3x3 DCM R(q) (body -> N) of a quaternion (normalised first)."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])

@@ -41,28 +41,12 @@ import math
 import numpy as np
 from numba import njit
 
+from .dop853 import _EPS, ST_DONE, ST_MAX_STEPS, ST_NONFINITE  # one set of integrator status codes
 from .frames import dcm_from_quat_s, mtv_s, quat_mult
 
-ST_DONE = 0
-ST_NONFINITE = 2
-ST_MAX_STEPS = 3
-ST_NO_CONVERGENCE = 4
+ST_NO_CONVERGENCE = 4   # LGVI only: the Cayley iteration did not converge
 
 CAYLEY_MAX_ITER = 50
-_EPS = np.finfo(np.float64).eps
-
-
-@njit(cache=True)
-def cayley_residual(h, g, I, f):
-    """``G(f) = h g + h g x f + (h g . f) f - 2 I f`` (3,) for body-frame ``g`` [kg m^2/s],
-    principal moments ``I`` (3,) [kg m^2], Gibbs vector ``f`` (3,) (note §D.10)."""
-    hg = h * g
-    c = np.cross(hg, f)
-    s = hg[0] * f[0] + hg[1] * f[1] + hg[2] * f[2]
-    out = np.empty(3)
-    for i in range(3):
-        out[i] = hg[i] + c[i] + s * f[i] - 2.0 * I[i] * f[i]
-    return out
 
 
 @njit(cache=True)

@@ -43,6 +43,13 @@ def _check_shapes(TA, TBp, coef, packed, work):
 
 
 @numba.njit(cache=True)
+def _layout(off, n1):
+    """Starts of the tables in ``work`` (after the ``off`` = (N+1)^3 accumulator, ``n1`` = N+1):
+    px, py, pz (e-powers), dpx, dpy, dpz (their derivatives), rinv (R^-k); see :func:`_powers`."""
+    return off, off + n1, off + 2 * n1, off + 3 * n1, off + 4 * n1, off + 5 * n1, off + 6 * n1
+
+
+@numba.njit(cache=True)
 def _powers(R_A, N, work, off):
     """Fill e-power tables and 1/R^k; return (R, ex, ey, ez).
 
@@ -56,13 +63,7 @@ def _powers(R_A, N, work, off):
     ey = R_A[1] / R
     ez = R_A[2] / R
     n1 = N + 1
-    px = off
-    py = off + n1
-    pz = off + 2 * n1
-    dx = off + 3 * n1
-    dy = off + 4 * n1
-    dz = off + 5 * n1
-    ri = off + 6 * n1
+    px, py, pz, dx, dy, dz, ri = _layout(off, n1)
     work[px] = 1.0
     work[py] = 1.0
     work[pz] = 1.0
@@ -116,10 +117,7 @@ def mutual_potential(R_A, TA, TBp, G, coef, packed, work):
     _powers(R_A, N, work, off)
     ta = TA.reshape(off)
     tb = TBp.reshape(off)
-    px = off
-    py = off + n1
-    pz = off + 2 * n1
-    ri = off + 6 * n1
+    px, py, pz, _, _, _, ri = _layout(off, n1)
     V = 0.0
     for t in range(K):
         em = work[px + packed[t, 1]] * work[py + packed[t, 2]] * work[pz + packed[t, 3]]
@@ -148,14 +146,8 @@ def mutual_force_torque(R_A, TA, TBp, G, coef, packed, out_dVdR, out_MB, out_MA,
 
     Parameters
     ----------
-    R_A : float64[3]
-        Position of B's centre of mass relative to A's, A components (m).
-    TA, TBp : float64[N+1, N+1, N+1], C-contiguous
-        Inertia integrals of A and of B along A's axes (kg m^k), at the table order ``N``.
-    G : float
-        Gravitational constant (m^3 kg^-1 s^-2).
-    coef, packed : arrays
-        Term table (``ExpansionTables.args``, see :func:`mutual_potential`).
+    R_A, TA, TBp, G, coef, packed :
+        As in :func:`mutual_potential` (m; kg m^k; m^3 kg^-1 s^-2; the term table).
     out_dVdR : float64[3]
         Output: ``dV/dR`` (N), A components.  The force on B is ``-out_dVdR``.
     out_MB, out_MA : float64[3]
@@ -176,13 +168,7 @@ def mutual_force_torque(R_A, TA, TBp, G, coef, packed, out_dVdR, out_MB, out_MA,
     R, ex, ey, ez = _powers(R_A, N, work, off)
     ta = TA.reshape(off)
     tb = TBp.reshape(off)
-    px = off
-    py = off + n1
-    pz = off + 2 * n1
-    dx = off + 3 * n1
-    dy = off + 4 * n1
-    dz = off + 5 * n1
-    ri = off + 6 * n1
+    px, py, pz, dx, dy, dz, ri = _layout(off, n1)
     for q in range(off):
         work[q] = 0.0
 
