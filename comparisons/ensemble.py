@@ -424,9 +424,9 @@ def run_ensemble(scenario, out_dir, models: Mapping[str, str], y0, *, members: i
 def write_divergence_figure(path: Path, curves: Mapping, ens: Mapping) -> str:
     """``ensemble_divergence.png``: separation of every perturbed member from member 0 [rad] vs
     time [d] (log scale), per model, with the fitted exponential over its window and d_hi."""
-    from .plots import _name, _plt, _save
+    from .plots import _name, pyplot, save_figure
 
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 5))
     for i, (lab, (t, d)) in enumerate(curves.items()):
         col = ("tab:blue", "tab:orange")[i % 2]
@@ -451,7 +451,7 @@ def write_divergence_figure(path: Path, curves: Mapping, ens: Mapping) -> str:
         ax.set_xlim(0, min(tmax, 3.0 * max(hz) / 86400.0))
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
-    return _save(fig, Path(path), plt)
+    return save_figure(fig, Path(path))
 
 
 def _model_separation(recs, labels, done, rate_scale_rad_s: float = 0.0) -> dict | None:

@@ -40,9 +40,6 @@ def pyplot():
     return plt
 
 
-_plt = pyplot
-
-
 def save_figure(fig, path, dpi: int = 120) -> str:
     """Write ``fig`` as a PNG to ``path`` atomically (fidelity.io_util.atomic_path) and close it;
     returns ``str(path)``."""
@@ -59,6 +56,24 @@ def _name(lab: str) -> str:
     return _NAMES.get(lab, lab)
 
 
+def _model_lines(ax, ty, labels, values, extra_values) -> None:
+    """One line per model (``values[label]`` against ``ty``; the baseline drawn last, on top) and a
+    dashed black line per further trajectory (``extra_values[label]``, possibly shorter)."""
+    for i, lab in reversed(list(enumerate(labels))):
+        ax.plot(ty, values[lab], label=_name(lab), **_STYLE[i])
+    for lab, v in extra_values.items():
+        ax.plot(ty[:len(v)], v, color="k", lw=0.8, ls="--", label=lab)
+
+
+def _finish_stack(fig, axes, title: str, path: Path) -> str:
+    """Legend on the top panel, time axis on the bottom one, title; save (:func:`save_figure`, 120 dpi)."""
+    axes[0].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time [yr]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
 def write_figures(out_dir, t, tables, labels, ref_energies, metrics, extra=None) -> dict:
     """Write the four PNGs into ``out_dir``; returns ``{name: path}``.
 
@@ -68,7 +83,7 @@ def write_figures(out_dir, t, tables, labels, ref_energies, metrics, extra=None)
     the same sample grid (the external reference), drawn in black on energy.png and euler.png.
     """
     extra = extra or {}
-    plt = _plt()
+    plt = pyplot()
     out = Path(out_dir)
     n = t.size
     ty = t / YEAR_S
@@ -78,38 +93,26 @@ def write_figures(out_dir, t, tables, labels, ref_energies, metrics, extra=None)
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.0), sharex=True)
     for ax, (col, title) in zip(axes, (("energy_secondary_J", "secondary energy"), ("energy_orbit_J", "orbit energy"),
                                        ("energy_total_J", "total energy"))):
-        for i, lab in reversed(list(enumerate(labels))):  # baseline drawn last, on top
-            ref = ref_energies[lab][col]
-            ax.plot(ty, np.asarray(tables[lab][col][:n]) / ref, label=_name(lab), **_STYLE[i])
-        for lab, (tb, en) in extra.items():
-            m = min(n, len(tb[col]))
-            ax.plot(ty[:m], np.asarray(tb[col][:m]) / en[col], color="k", lw=0.8, ls="--", label=lab)
+        _model_lines(ax, ty, labels, {lab: np.asarray(tables[lab][col][:n]) / ref_energies[lab][col] for lab in labels},
+                     {lab: np.asarray(tb[col][:min(n, len(tb[col]))]) / en[col] for lab, (tb, en) in extra.items()})
         ax.set_ylabel(f"{title} / pre-impact")
         ax.ticklabel_format(axis="y", useOffset=False)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("time [yr]")
-    fig.suptitle("Energies normalised by their pre-impact equilibrium values (note §E.9)", fontsize=10)
-    fig.tight_layout()
-    files["energy_png"] = _save(fig, out / "energy.png", plt)
+    files["energy_png"] = _finish_stack(fig, axes, "Energies normalised by their pre-impact equilibrium values "
+                                        "(note §E.9)", out / "energy.png")
 
     # ---------------------------------------------------------------- Euler angles
     ang = {lab: M.angles_deg({c: np.asarray(tables[lab][c][:n]) for c, _, _ in M.ANGLES}) for lab in labels}
+    ang_x = {lab: M.angles_deg({c: np.asarray(tb[c][:min(n, len(tb[c]))]) for c, _, _ in M.ANGLES})
+             for lab, (tb, _) in extra.items()}
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.0), sharex=True)
     for ax, (col, sym, name) in zip(axes, M.ANGLES):
-        for i, lab in reversed(list(enumerate(labels))):  # baseline drawn last, on top
-            ax.plot(ty, ang[lab][col], label=_name(lab), **_STYLE[i])
-        for lab, (tb, _) in extra.items():
-            m = min(n, len(tb[col]))
-            ax.plot(ty[:m], M.angles_deg({c: np.asarray(tb[c][:m]) for c, _, _ in M.ANGLES})[col], color="k", lw=0.8,
-                    ls="--", label=lab)
+        _model_lines(ax, ty, labels, {lab: ang[lab][col] for lab in labels},
+                     {lab: ang_x[lab][col] for lab in extra})
         ax.set_ylabel(f"$\\theta_{sym[-1]}$ ({name}) [deg]")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("time [yr]")
-    fig.suptitle("1-2-3 Euler angles of the secondary w.r.t. the synchronous frame (note §E.6)", fontsize=10)
-    fig.tight_layout()
-    files["euler_png"] = _save(fig, out / "euler.png", plt)
+    files["euler_png"] = _finish_stack(fig, axes, "1-2-3 Euler angles of the secondary w.r.t. the synchronous frame "
+                                       "(note §E.6)", out / "euler.png")
 
     # ---------------------------------------------------------------- differences
     a, b = labels
@@ -128,7 +131,7 @@ def write_figures(out_dir, t, tables, labels, ref_energies, metrics, extra=None)
         ax.set_xlabel("time [yr]")
     fig.suptitle(f"Differences {b} − {a}", fontsize=10)
     fig.tight_layout()
-    files["differences_png"] = _save(fig, out / "differences.png", plt)
+    files["differences_png"] = save_figure(fig, out / "differences.png")
 
     # ---------------------------------------------------------------- libration envelope
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
@@ -152,9 +155,5 @@ def write_figures(out_dir, t, tables, labels, ref_energies, metrics, extra=None)
     ax.legend(fontsize=7)
     ax.set_title("In-plane libration envelope and damping fits", fontsize=10)
     fig.tight_layout()
-    files["libration_envelope_png"] = _save(fig, out / "libration_envelope.png", plt)
+    files["libration_envelope_png"] = save_figure(fig, out / "libration_envelope.png")
     return files
-
-
-def _save(fig, path: Path, plt) -> str:
-    return save_figure(fig, path, 120)

@@ -27,7 +27,8 @@ def run_series(name: str, runs: list[dict], opts: StudyOptions, default_years: f
     """Run the study's ``runs`` (dicts with ``label``, ``a_over_b``, ``b_over_c``, optional ``overrides``).
 
     The study-defined overrides of a run are applied after the user's ``--set`` ones (they define the
-    run). Returns ``(results by label, SweepResult, years)`` and writes ``OUT/<name>/series.json``.
+    run). Writes ``OUT/<name>/series.json``; returns ``(results by label, SweepResult, years, the
+    study directory OUT/<name>, [series.json path])`` (the last: the start of the study's file list).
     """
     d = opts.study_dir(name)
     years = default_years if opts.years is None else float(opts.years)
@@ -49,7 +50,7 @@ def run_series(name: str, runs: list[dict], opts: StudyOptions, default_years: f
                                    "runs": out,
                                    "failed": {r.params["label"]: r.error for r in res.failures()},
                                    "pending": [r.params["label"] for r in res.records if r.status == "pending"]})
-    return out, res, years
+    return out, res, years, d, [str(d / "series.json")]
 
 
 # --------------------------------------------------------------------------------------------

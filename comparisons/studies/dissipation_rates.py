@@ -101,6 +101,18 @@ def compute(system, omega_spin: float, n_sep: int = 120, n_delta: int = 181) -> 
             "reference": ref, "equal_power_separation_m": cross}
 
 
+def _finish(fig, ax, path, xlabel: str, title: str):
+    """Label a dissipation-rate plot (rate [W] against ``xlabel``), grid, legend; save it (150 dpi)."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("dissipation rate [W]")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=150)
+    return path
+
+
 def plot(data: dict, d) -> list:
     plt = pyplot()
     files = []
@@ -109,15 +121,8 @@ def plot(data: dict, d) -> list:
     ax.loglog(np.array(s["separation_m"]) / 1e3, s["P_tide_W"], label="tidal torque")
     ax.loglog(np.array(s["separation_m"]) / 1e3, s["P_npa_W"], label="NPA rotation")
     ax.axvline(SEP_REF_M / 1e3, color="0.6", ls=":", label="Didymos a = 1.2 km")
-    ax.set_xlabel("separation [km]")
-    ax.set_ylabel("dissipation rate [W]")
-    ax.set_title(f"Secondary dissipation, spin offset δ = {data['delta_ref_deg']:g}°")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    p = d / "dissipation_vs_separation.png"
-    save_figure(fig, p, dpi=150)
-    files.append(p)
+    files.append(_finish(fig, ax, d / "dissipation_vs_separation.png", "separation [km]",
+                         f"Secondary dissipation, spin offset δ = {data['delta_ref_deg']:g}°"))
     o = data["vs_delta"]
     fig, ax = plt.subplots(figsize=(5.0, 3.8))
     dd = np.array(o["delta_deg"])
@@ -126,15 +131,8 @@ def plot(data: dict, d) -> list:
     ax.semilogy(dd[pn > 0], pn[pn > 0], label="NPA rotation")
     ax.axvline(data["separatrix_deg"], color="k", ls="--", lw=0.8,
                label=f"SAM/LAM switch δ_s = {data['separatrix_deg']:.1f}°")
-    ax.set_xlabel("spin-axis offset δ [deg]")
-    ax.set_ylabel("dissipation rate [W]")
-    ax.set_title(f"Secondary dissipation at r = {SEP_REF_M / 1e3:g} km")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    p = d / "dissipation_vs_offset.png"
-    save_figure(fig, p, dpi=150)
-    files.append(p)
+    files.append(_finish(fig, ax, d / "dissipation_vs_offset.png", "spin-axis offset δ [deg]",
+                         f"Secondary dissipation at r = {SEP_REF_M / 1e3:g} km"))
     return files
 
 

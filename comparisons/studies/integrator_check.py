@@ -29,9 +29,7 @@ RUNS = [{"label": "dissipative", "a_over_b": STABLE_SHAPE[0], "b_over_c": STABLE
 
 
 def run(opts: StudyOptions) -> dict:
-    results, sweep, years = S.run_series(NAME, RUNS, opts)
-    d = opts.study_dir(NAME)
-    files = [str(d / "series.json")]
+    results, sweep, years, d, files = S.run_series(NAME, RUNS, opts)
     plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(5.5, 5.5), sharex=True)
     out = {"acceptance_max_rel_energy_error": ACCEPT_REL_ENERGY, "normalisation": "|E_free(0)|", "years": years}
@@ -76,8 +74,7 @@ def run(opts: StudyOptions) -> dict:
                      f"({ratio:.2g}x the control's error): the dissipation is "
                      f"{'a real effect, far above the integration error' if ratio > 100 else 'NOT clearly above the error'}.")
     out["passed"] = passed
-    write_json(d / "integrator_check.json", out)
-    files.append(str(d / "integrator_check.json"))
+    files.append(str(write_json(d / "integrator_check.json", out)))
     md = f"""# Study integrator-check — energy over {years:g} years (Meyer+23 §3.4)
 
 {model_text(opts)}; stable secondary 1.2/1.1, beta = 3;

@@ -91,9 +91,7 @@ def plots(label: str, res: dict, ov: dict, d) -> list:
 
 
 def run(opts: StudyOptions) -> dict:
-    results, sweep, years = S.run_series(NAME, RUNS, opts)
-    d = opts.study_dir(NAME)
-    files = [str(d / "series.json")]
+    results, sweep, years, d, files = S.run_series(NAME, RUNS, opts)
     rows, summary = [], {}
     for r in RUNS:
         lab = r["label"]
@@ -117,8 +115,7 @@ def run(opts: StudyOptions) -> dict:
             f"{S.fmt_t(ov['js_t_1e_yr'], years)} | {S.fmt_t(em['t_1e_yr'], years)} | {ov['e_fold_gs_yr']:.3g} | "
             f"{fmt(am['adot_m_yr'] * 1e3, '.3g')} ± {fmt(am['adot_se_m_yr'] * 1e3, '.1g')} | "
             f"{ov['adot_gs_m_yr'] * 1e3:.3g} |")
-    write_json(d / "long_term_summary.json", summary)
-    files.append(str(d / "long_term_summary.json"))
+    files.append(str(write_json(d / "long_term_summary.json", summary)))
     verdict = []
     if "stable" in summary and "unstable" in summary:
         ts, tu = summary["stable"]["libration"]["t_1e_yr"], summary["unstable"]["libration"]["t_1e_yr"]

@@ -31,9 +31,7 @@ RUNS = ([{"label": f"{a:g}/{b:g}", "a_over_b": a, "b_over_c": b} for a, b in SHA
 
 
 def run(opts: StudyOptions) -> dict:
-    results, sweep, years = S.run_series(NAME, RUNS, opts)
-    d = opts.study_dir(NAME)
-    files = [str(d / "series.json")]
+    results, sweep, years, d, files = S.run_series(NAME, RUNS, opts)
     plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(11, 6), sharex=True)
     rows, summary = [], {}
@@ -69,8 +67,7 @@ def run(opts: StudyOptions) -> dict:
                     f"({math.degrees(fy['roll_absmax_rad']):.1f}/{math.degrees(fy['pitch_absmax_rad']):.1f}) | "
                     f"{math.degrees(lm['Phi0_rad']):.2f} | {S.fmt_t(lm['t_1e_yr'], years)} | "
                     f"{math.degrees(lm['final_rad']):.2f} |")
-    write_json(d / "other_shapes_summary.json", summary)
-    files.append(str(d / "other_shapes_summary.json"))
+    files.append(str(write_json(d / "other_shapes_summary.json", summary)))
     verdict = ""
     if times:
         spread = max(times) / min(times)

@@ -73,9 +73,7 @@ def _figure(results, shape, vary, d):
 
 
 def run(opts: StudyOptions) -> dict:
-    results, sweep, years = S.run_series(NAME, runs(), opts)
-    d = opts.study_dir(NAME)
-    files = [str(d / "series.json")]
+    results, sweep, years, d, files = S.run_series(NAME, runs(), opts)
     for shape in SHAPES:
         for vary in ("primary", "secondary"):
             files.append(_figure(results, shape, vary, d))
@@ -112,8 +110,7 @@ def run(opts: StudyOptions) -> dict:
                 f"{p['adot_range_m_yr'] * 1e3:.3g} mm/yr vs over Q_B/k_B {s['adot_range_m_yr'] * 1e3:.3g} mm/yr "
                 f"-> libration/e damping set by Q_B/k_B: "
                 f"{'yes' if lib_ok and ecc_ok else 'NO'}; secular da/dt set by Q_A/k_A: {'yes' if ad_ok else 'NO'}.")
-    write_json(d / "qk_summary.json", summary)
-    files.append(str(d / "qk_summary.json"))
+    files.append(str(write_json(d / "qk_summary.json", summary)))
     md = f"""# Study qk — effect of the tidal parameters (Meyer+23 §8)
 
 {model_text(opts)}; {years:g} yr; beta = 3; overrides
