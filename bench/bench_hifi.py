@@ -43,24 +43,23 @@ from mutual_potential.state import pack_state
 YEAR = 365.25 * 86400.0
 
 
-@numba.njit(cache=True)
-def _rhs_loop(n, y, args, out):
-    acc = 0.0
-    for i in range(n):
-        y[0] += 1e-9  # defeat hoisting
-        hf.hifi_rhs(0.0, y, args, out)
-        acc += out[3]
-    return acc
+def _make_rhs_loop(rhs):
+    """A compiled loop of ``n`` calls of the compiled ``rhs(t, y, args, out)`` (the call inlined as
+    in the integrator; not cached: numba does not cache closures over other compiled functions)."""
+    @numba.njit
+    def loop(n, y, args, out):
+        acc = 0.0
+        for i in range(n):
+            y[0] += 1e-9  # defeat hoisting
+            rhs(0.0, y, args, out)
+            acc += out[3]
+        return acc
+
+    return loop
 
 
-@numba.njit(cache=True)
-def _rhs_loop_general(n, y, args, out):
-    acc = 0.0
-    for i in range(n):
-        y[0] += 1e-9  # defeat hoisting
-        hf.hifi_rhs_general(0.0, y, args, out)
-        acc += out[3]
-    return acc
+_rhs_loop = _make_rhs_loop(hf.hifi_rhs)
+_rhs_loop_general = _make_rhs_loop(hf.hifi_rhs_general)
 
 
 def rhs_cost(orders=(2, 4, 6), calls=20000, reps=7):

@@ -159,6 +159,16 @@ def _close(prog) -> None:
         prog.close()
 
 
+def _rerun_change(reruns: Mapping, base_vals: Mapping, lab: str, kind: str, name: str, problems: list) -> float:
+    """|value of check ``name`` in the ``kind`` rerun of model ``lab`` - its baseline value| (the
+    check's unit); NaN, with the reason appended to ``problems``, when that rerun did not complete."""
+    st, vals = reruns[(lab, kind)]
+    if st != "completed" or vals is None:
+        problems.append(f"{lab} {kind} rerun {st}")
+        return math.nan
+    return abs(vals[name]["value"] - base_vals[lab][name]["value"])
+
+
 def compute_budget(scenario, results: Mapping[str, Any], models: Mapping[str, str], thresholds: Mapping,
                    duration_s: float, *, window_s: float | None = None, model_options: dict | None = None,
                    tighten: float = 10.0, order_step: int = 2,
@@ -234,19 +244,9 @@ def compute_budget(scenario, results: Mapping[str, Any], models: Mapping[str, st
         trunc = {}
         problems = []
         for lab in labels:
-            st, vals = reruns[(lab, "numerical")]
-            if st != "completed" or vals is None:
-                problems.append(f"{lab} numerical rerun {st}")
-                num[lab] = math.nan
-            else:
-                num[lab] = abs(vals[name]["value"] - base_vals[lab][name]["value"])
+            num[lab] = _rerun_change(reruns, base_vals, lab, "numerical", name, problems)
             if (lab, "truncation") in reruns:
-                st, vals = reruns[(lab, "truncation")]
-                if st != "completed" or vals is None:
-                    problems.append(f"{lab} truncation rerun {st}")
-                    trunc[lab] = math.nan
-                else:
-                    trunc[lab] = abs(vals[name]["value"] - base_vals[lab][name]["value"])
+                trunc[lab] = _rerun_change(reruns, base_vals, lab, "truncation", name, problems)
         u_num = math.sqrt(sum(v * v for v in num.values()))
         u_trunc = math.sqrt(sum(v * v for v in trunc.values())) if trunc else 0.0
         u = math.hypot(u_num, u_trunc)
