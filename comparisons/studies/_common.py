@@ -265,44 +265,41 @@ class WindowStats:
 
 
 class Conservation:
-    """Streaming energy / angular-momentum errors over all samples, through the one implementation
-    :func:`fidelity.output.conservation_errors` applied to (first sample + each chunk).
+    """Streaming energy / angular-momentum errors over all samples: the one implementation,
+    :class:`fidelity.runstats.RunStats` (the errors of :func:`fidelity.output.conservation_errors`),
+    fed chunk by chunk.
 
-    Both normalisations of that function: ``max_rel_energy_error`` = max |E - E0|/|E0| and
-    ``max_rel_H_error`` = max |H - H0|/|H0| (totals, E = energy_total_J), and
-    ``max_energy_error_over_free`` = max |E - E0| / |E_free(0)| (orbit + secondary, the catalogue's
-    normalisation: the primary's ~125x larger spin energy cannot hide an error) with
-    ``final_energy_change_over_free``.
+    Both normalisations: ``max_rel_energy_error`` = max |E - E0|/|E0| and ``max_rel_H_error`` =
+    max |H - H0|/|H0| (totals, E = energy_total_J), and ``max_energy_error_over_free`` =
+    max |E - E0| / |E_free(0)| (orbit + secondary, the catalogue's normalisation: the primary's ~125x
+    larger spin energy cannot hide an error) with ``final_energy_change_over_free``.
     """
 
-    _KEYS = ("energy_total_J", "energy_free_J", "Hx", "Hy", "Hz")
-
     def __init__(self):
-        self.first = None
-        self.E0 = None
-        self.Efree0 = None
-        self.max_dE = 0.0
-        self.max_dH = 0.0
-        self.final_dE = 0.0
-        self.max_dE_free = 0.0
-        self.final_dE_free = 0.0
+        from fidelity.runstats import RunStats
+
+        self._st = RunStats(None)
 
     def add(self, table: Mapping[str, np.ndarray]) -> None:
-        from fidelity.output import conservation_errors
+        self._st.update_drift(table)
 
-        E = np.asarray(table["energy_total_J"])
-        if E.size == 0:
-            return
-        if self.first is None:
-            self.first = {k: float(np.asarray(table[k])[0]) for k in self._KEYS}
-            self.E0, self.Efree0 = self.first["energy_total_J"], self.first["energy_free_J"]
-        tb = {k: np.concatenate([[self.first[k]], np.asarray(table[k], float)]) for k in self._KEYS}
-        c = conservation_errors(tb)
-        self.max_dE = max(self.max_dE, c["max_rel_energy_error"])
-        self.max_dH = max(self.max_dH, c["max_rel_H_error"])
-        self.final_dE = c["final_rel_energy_change"]
-        self.max_dE_free = max(self.max_dE_free, c["max_energy_error_over_free"])
-        self.final_dE_free = float((E[-1] - self.E0) / abs(self.Efree0))
+    def _c(self, key: str) -> float:
+        v = self._st.conservation()[key]
+        return 0.0 if v is None else v
+
+    E0 = property(lambda self: None if self._st.E0 is None else float(self._st.E0), doc="E_total(0) [J]")
+    Efree0 = property(lambda self: None if self._st.Efree0 is None else float(self._st.Efree0),
+                      doc="E_free(0) [J]")
+    max_dE = property(lambda self: self._c("max_rel_energy_error"), doc="max |E - E0| / |E0|")
+    max_dH = property(lambda self: self._c("max_rel_H_error"), doc="max |H - H0| / |H0|")
+    final_dE = property(lambda self: self._c("final_rel_energy_change"), doc="(E_end - E0) / |E0|")
+    max_dE_free = property(lambda self: self._c("max_energy_error_over_free"), doc="max |E - E0| / |E_free(0)|")
+
+    @property
+    def final_dE_free(self) -> float:
+        """(E_end - E0) / |E_free(0)|."""
+        st = self._st
+        return 0.0 if st.E0 is None else float((st.E_last - st.E0) / abs(st.Efree0))
 
     def to_dict(self) -> dict:
         return {"max_rel_energy_error": self.max_dE, "final_rel_energy_change": self.final_dE,

@@ -99,9 +99,11 @@ def _integrate(model, y0, t, method="dop853", rtol=None, atol=None, **kw):
 
 
 def _energy_error(model, res) -> float:
-    d = model.diagnostics(res.t, res.Y)
-    E = d["energy_total_J"]
-    return float(np.max(np.abs(E - E[0])) / abs(d["energy_free_J"][0]))
+    """max |E(t) - E(0)| / |E_free(0)| of the samples (fidelity.output.conservation_errors, the one
+    implementation of the run summary and the studies)."""
+    from fidelity.output import conservation_errors
+
+    return conservation_errors(model.diagnostics(res.t, res.Y))["max_energy_error_over_free"]
 
 
 def _orbital_L(model, y0) -> float:
