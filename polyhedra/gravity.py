@@ -93,6 +93,12 @@ def polyhedron_gravity_data(vertices, faces):
     return V, F, np.ascontiguousarray(n), np.ascontiguousarray(edges), dyads
 
 
+@numba.njit(cache=True, inline="always")
+def _rel(V, i, px, py, pz):
+    """Vertex ``i`` of ``V`` relative to the field point (px, py, pz) [m], as three floats."""
+    return V[i, 0] - px, V[i, 1] - py, V[i, 2] - pz
+
+
 @numba.njit(cache=True)
 def polyhedron_field_kernel(points, V, F, face_normals, edges, edge_dyads, G_rho, U, g, lap):
     """Werner & Scheeres (1997) potential, attraction and Laplacian at each field point.
@@ -119,12 +125,8 @@ def polyhedron_field_kernel(points, V, F, face_normals, edges, edge_dyads, G_rho
         for e in range(edges.shape[0]):
             i = edges[e, 0]
             j = edges[e, 1]
-            rx = V[i, 0] - px
-            ry = V[i, 1] - py
-            rz = V[i, 2] - pz
-            sx = V[j, 0] - px
-            sy = V[j, 1] - py
-            sz = V[j, 2] - pz
+            rx, ry, rz = _rel(V, i, px, py, pz)
+            sx, sy, sz = _rel(V, j, px, py, pz)
             r1 = math.sqrt(rx * rx + ry * ry + rz * rz)
             r2 = math.sqrt(sx * sx + sy * sy + sz * sz)
             dx = V[j, 0] - V[i, 0]
@@ -149,15 +151,9 @@ def polyhedron_field_kernel(points, V, F, face_normals, edges, edge_dyads, G_rho
             a = F[f, 0]
             b = F[f, 1]
             c = F[f, 2]
-            ax = V[a, 0] - px
-            ay = V[a, 1] - py
-            az = V[a, 2] - pz
-            bx = V[b, 0] - px
-            by = V[b, 1] - py
-            bz = V[b, 2] - pz
-            cx = V[c, 0] - px
-            cy = V[c, 1] - py
-            cz = V[c, 2] - pz
+            ax, ay, az = _rel(V, a, px, py, pz)
+            bx, by, bz = _rel(V, b, px, py, pz)
+            cx, cy, cz = _rel(V, c, px, py, pz)
             ra = math.sqrt(ax * ax + ay * ay + az * az)
             rb = math.sqrt(bx * bx + by * by + bz * bz)
             rc = math.sqrt(cx * cx + cy * cy + cz * cz)

@@ -185,15 +185,9 @@ def polyhedron_integrals_kernel(vertices, faces, order, out):
         i0 = faces[f, 0]
         i1 = faces[f, 1]
         i2 = faces[f, 2]
-        x1 = vertices[i0, 0]
-        y1 = vertices[i0, 1]
-        z1 = vertices[i0, 2]
-        x2 = vertices[i1, 0]
-        y2 = vertices[i1, 1]
-        z2 = vertices[i1, 2]
-        x3 = vertices[i2, 0]
-        y3 = vertices[i2, 1]
-        z3 = vertices[i2, 2]
+        x1, y1, z1 = vertices[i0, 0], vertices[i0, 1], vertices[i0, 2]
+        x2, y2, z2 = vertices[i1, 0], vertices[i1, 1], vertices[i1, 2]
+        x3, y3, z3 = vertices[i2, 0], vertices[i2, 1], vertices[i2, 2]
         D = (x1 * (y2 * z3 - z2 * y3) - y1 * (x2 * z3 - z2 * x3) + z1 * (x2 * y3 - y2 * x3))
         out[0, 0, 0] += D * Q[0, 0, 0]
         for k in range(1, N + 1):

@@ -36,9 +36,9 @@ from typing import Any, Callable, Iterable, Mapping
 
 from fidelity.io_util import atomic_path
 
-try:  # Python >= 3.11
+if sys.version_info >= (3, 11):
     import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+else:  # pragma: no cover - Python 3.10 (the tomli backport, pyproject.toml)
     import tomli as tomllib
 
 __all__ = [
