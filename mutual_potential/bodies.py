@@ -16,13 +16,15 @@ class BodyError(ValueError):
     """Invalid body definition (the message names the field)."""
 
 
-def _positive(name: str, x) -> float:
+def _positive(name: str, x, error: type[Exception] = BodyError) -> float:
+    """``float(x)`` if it is a finite number > 0, else ``error`` naming ``name`` (also the check of
+    mutual_potential.models' specs, with their SpecError)."""
     try:
         v = float(x)
     except (TypeError, ValueError):
-        raise BodyError(f"{name} must be a number, got {x!r}") from None
+        raise error(f"{name} must be a number, got {x!r}") from None
     if not math.isfinite(v) or v <= 0.0:
-        raise BodyError(f"{name} must be finite and > 0, got {x!r}")
+        raise error(f"{name} must be finite and > 0, got {x!r}")
     return v
 
 

@@ -95,7 +95,7 @@ def polyhedron_gravity_data(vertices, faces):
 
 @numba.njit(cache=True, inline="always")
 def _rel(V, i, px, py, pz):
-    """Vertex ``i`` of ``V`` relative to the field point (px, py, pz) [m], as three floats."""
+    """Vertex ``i`` of ``V`` relative to the point (px, py, pz) [m], as three floats."""
     return V[i, 0] - px, V[i, 1] - py, V[i, 2] - pz
 
 
@@ -118,20 +118,14 @@ def polyhedron_field_kernel(points, V, F, face_normals, edges, edge_dyads, G_rho
         px = points[p, 0]
         py = points[p, 1]
         pz = points[p, 2]
-        ue = 0.0
-        gex = 0.0
-        gey = 0.0
-        gez = 0.0
+        ue = gex = gey = gez = 0.0
         for e in range(edges.shape[0]):
-            i = edges[e, 0]
-            j = edges[e, 1]
+            i, j = edges[e, 0], edges[e, 1]
             rx, ry, rz = _rel(V, i, px, py, pz)
             sx, sy, sz = _rel(V, j, px, py, pz)
             r1 = math.sqrt(rx * rx + ry * ry + rz * rz)
             r2 = math.sqrt(sx * sx + sy * sy + sz * sz)
-            dx = V[j, 0] - V[i, 0]
-            dy = V[j, 1] - V[i, 1]
-            dz = V[j, 2] - V[i, 2]
+            dx, dy, dz = _rel(V, j, V[i, 0], V[i, 1], V[i, 2])
             le = math.sqrt(dx * dx + dy * dy + dz * dz)
             L = math.log((r1 + r2 + le) / (r1 + r2 - le))
             E = edge_dyads[e]
@@ -142,15 +136,9 @@ def polyhedron_field_kernel(points, V, F, face_normals, edges, edge_dyads, G_rho
             gex += ex * L
             gey += ey * L
             gez += ez * L
-        uf = 0.0
-        gfx = 0.0
-        gfy = 0.0
-        gfz = 0.0
-        wsum = 0.0
+        uf = gfx = gfy = gfz = wsum = 0.0
         for f in range(F.shape[0]):
-            a = F[f, 0]
-            b = F[f, 1]
-            c = F[f, 2]
+            a, b, c = F[f, 0], F[f, 1], F[f, 2]
             ax, ay, az = _rel(V, a, px, py, pz)
             bx, by, bz = _rel(V, b, px, py, pz)
             cx, cy, cz = _rel(V, c, px, py, pz)
