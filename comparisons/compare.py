@@ -130,12 +130,9 @@ def _labels(models: Sequence[str]) -> tuple:
 
 
 def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ConfigError("out", f"'{out}' exists and is not a directory")
-    if out.is_dir():
-        busy = [n for n in FILES if (out / n).exists() or (out / (n + ".partial")).exists()]
-        if busy:
-            raise ConfigError("out", f"'{out}' already holds a comparison ({', '.join(busy)}); choose another --out")
+    from fidelity.io_util import ensure_new_output_dir
+
+    ensure_new_output_dir(out, FILES, what="a comparison", hint="choose another --out")
 
 
 def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Sequence[str] = ("simple", "hifi"),
