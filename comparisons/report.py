@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from fidelity.output import write_json_atomic
+from fidelity.io_util import atomic_write_json
 
 __all__ = ["write_reports", "markdown", "fmt_number"]
 
@@ -59,7 +59,7 @@ def write_reports(out_dir, scenario, result, *, models: dict, reference_energies
     }
     if getattr(result, "reference", None) is not None:  # fidelity compare --reference
         doc["reference"] = result.reference
-    write_json_atomic(out / "report.json", doc)
+    atomic_write_json(out / "report.json", doc)
     md = markdown(doc)
     tmp = out / ".report.md.partial"
     tmp.write_text(md)
