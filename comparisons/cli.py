@@ -39,13 +39,10 @@ def register_compare(subparsers) -> None:
     p.add_argument("--reference", metavar="REF.json",
                    help="compare both models with an external reference trajectory (README 'External reference "
                         "trajectories'): its inputs and t=0 state, hifi at its order, its sample times")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--years", type=float, help=f"run length in Julian years (default {DEFAULT_YEARS:g})")
-    g.add_argument("--days", type=float, help="run length in days")
-    p.add_argument("--order", type=int, help="expansion order of the hifi model (hifi.order, default 4)")
+    from fidelity.cli import add_recording_options, add_scenario_options
+
+    add_scenario_options(p, f"{DEFAULT_YEARS:g} yr")
     p.add_argument("--out", help="output directory (default runs/compare-<scenario>-<timestamp>)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario field (TOML literal; repeatable)")
     p.add_argument("--no-rrd", action="store_true", help="do not write compare.rrd")
     p.add_argument("--no-mcap", action="store_true", help="do not write compare.mcap")
     p.add_argument("--initial-from", choices=("hifi", "simple", "each"), default="hifi",
@@ -65,8 +62,6 @@ def register_compare(subparsers) -> None:
                    help="dask.distributed scheduler for the ensemble members (default: local process pool)")
     p.add_argument("--workers", type=int, help="processes of the local pool for the ensemble (default: CPUs)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    from fidelity.cli import add_recording_options
-
     add_recording_options(p)
     p.set_defaults(func=_cmd_compare)
 

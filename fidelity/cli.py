@@ -32,18 +32,24 @@ ENTRY_POINT_GROUP = "fidelity.commands"
 _IN_TREE = (("fidelity.checks.cli", "register"), ("fidelity.reference", "register"))
 
 
+def add_scenario_options(p, default_length: str = "the scenario's run.years/run.days") -> None:
+    """The options that change the scenario, read by :func:`_scenario_from_args` (``fidelity run``,
+    ``fidelity compare``): ``--years`` | ``--days``, ``--order``, ``--set`` (repeatable)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--years", type=float, help=f"run length in Julian years (default {default_length})")
+    g.add_argument("--days", type=float, help=f"run length in days (default {default_length})")
+    p.add_argument("--order", type=int, help="expansion order of the hifi model (overrides hifi.order)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scenario field; VALUE is a TOML literal (repeatable)")
+
+
 def _add_run(sub) -> None:
     p = sub.add_parser("run", help="integrate a scenario and write timeseries.parquet + summary.json",
                        description="Integrate a built-in scenario or a TOML file with a registered model.")
     p.add_argument("scenario", nargs="?", help="built-in name (see 'fidelity scenarios') or path to a .toml file")
     p.add_argument("--model", default="simple", help="registered model: simple (sphere-ellipsoid) or hifi")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--years", type=float, help="run length in Julian years (overrides run.years/run.days)")
-    g.add_argument("--days", type=float, help="run length in days (overrides run.years/run.days)")
+    add_scenario_options(p)
     p.add_argument("--out", help="output directory (must not already hold a run)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario field; VALUE is a TOML literal (repeatable)")
-    p.add_argument("--order", type=int, help="expansion order of the hifi model (overrides hifi.order)")
     p.add_argument("--resume", metavar="DIR", help="continue the interrupted run stored in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no printed summary")
     p.add_argument("--mcap", metavar="FILE", help="also record the run as MCAP (Foxglove), streamed per chunk")
