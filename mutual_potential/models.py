@@ -3,7 +3,8 @@
 A model is a pair of numba dispatchers ``rhs(t, y, args, out)`` / ``guard(t, y, args)`` plus its
 argument arrays, the mutual-potential evaluator ``V(Y)`` and the inertias; energies, angular momentum
 and every output column come from the shared kernels (kernels.diagnostics), so a new model (the "hifi"
-one in mutual_potential/hifi.py) only supplies its rhs, guard and potential:
+one in mutual_potential/hifi.py, the "simple" one in mutual_potential/simple.py) only supplies its
+rhs, guard and potential:
 
     @register_model("hifi")
     def _build_hifi(system, **options) -> Model: ...
@@ -23,11 +24,6 @@ from .bodies import Body
 from .kernels import npa as _npa
 from .kernels import tides as _tides
 from .kernels.diagnostics import DIAG_COLUMNS, N_DIAG, diagnostics_kernel, total_energy
-from .kernels import bframe_driver as _bframe_driver
-from .kernels import simple_bframe as _sb
-from .kernels import simple_driver as _simple_driver
-from .kernels.simple_rhs import (N_SYS_PARAMS, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL,
-                                 simple_guard, simple_potential, simple_rhs)
 from .state import N_STATE
 
 
@@ -41,7 +37,6 @@ NPA_RATE_MODELS = ("sharma-relaxation", "prescribed")
 NPA_DIRECTIONS = ("paper", "perpendicular")
 MUQ_RELATIONS = ("paper", "murray-dermott")
 SYNC_X_AXES = ("to-primary", "from-primary")
-SIMPLE_FORMULATIONS = ("secondary-frame", "inertial")
 
 
 def _choice(name, value, allowed):
@@ -342,7 +337,8 @@ class Model:
 
 
 _REGISTRY: Dict[str, Callable[..., Model]] = {}
-_LAZY = {"hifi": "mutual_potential.hifi"}
+# Built-in models live in their own modules (imported on first use by build_model / available_models).
+_LAZY = {"simple": "mutual_potential.simple", "hifi": "mutual_potential.hifi"}
 
 
 def register_model(name: str):
@@ -375,79 +371,3 @@ def _check_sync(options: dict):
     sync = opts.pop("sync_x_axis", "to-primary")
     _choice("options.sync_x_axis", sync, SYNC_X_AXES)
     return {"sync_x_axis": sync}, opts
-
-
-@register_model("simple")
-def _build_simple(system: SystemSpec, **options) -> Model:
-    """Sphere–ellipsoid model of Meyer+23 §3 (note §A) in the inertial state form of DESIGN.md.
-
-    Options: sync_x_axis ("to-primary" default | "from-primary"), the synchronous-frame x axis used
-    for the Euler angles (note §E.6, UNVERIFIED convention); formulation ("inertial" default |
-    "secondary-frame"): the variables method "dop853" integrates. "secondary-frame" is the paper's form
-    (kernels/simple_bframe.py: position, velocity and both spins in the secondary's frame, plus its
-    attitude; ~4x cheaper right-hand side), "inertial" the common 20-element state (kernels/simple_rhs.py).
-    Both are the same equations; samples, diagnostics and checkpoints are the common state either way.
-    "inertial" stays the default: with "secondary-frame" the ci check
-    ``convergence.dense_output.proportionality`` measures 3.60 against its a-priori bound of 2
-    (README "Physics choices"), so that form is offered as an option, not the default.
-    """
-    used, rest = _check_sync(options)
-    form = rest.pop("formulation", "inertial")
-    _choice("options.formulation", form, SIMPLE_FORMULATIONS)
-    used["formulation"] = form
-    if rest:
-        raise SpecError(f"unknown option(s) for model 'simple': {sorted(rest)}")
-    A, B = system.primary, system.secondary
-    if A.kind != "sphere":
-        raise SpecError(f"model 'simple' needs a spherical primary, got primary.kind={A.kind!r}")
-    if B.kind not in ("ellipsoid", "sphere"):
-        raise SpecError(f"model 'simple' needs an ellipsoidal (or spherical) secondary, "
-                        f"got secondary.kind={B.kind!r}")
-    sp = np.zeros(N_SYS_PARAMS)
-    sp[SP_MUA] = system.G * A.mass
-    sp[SP_MB] = B.mass
-    sp[SP_MRED] = system.reduced_mass
-    sp[SP_IA:SP_IA + 3] = A.inertia
-    sp[SP_IB:SP_IB + 3] = B.inertia
-    sp[SP_RCOLL] = A.radius_eq + B.max_extent
-    tp = tide_params(system)
-    npp = npa_params(system)
-    args = (sp, tp, npp)
-    internal = None
-    if form == "secondary-frame":
-        if not (A.inertia[0] == A.inertia[1] == A.inertia[2]):
-            raise SpecError("formulation 'secondary-frame' needs an isotropic primary (equal moments), "
-                            f"got {A.inertia!r}")
-        internal = _secondary_frame_form()
-    return Model(name="simple", rhs=simple_rhs, guard=simple_guard, args=args, system=system,
-                 potential_fn=lambda Y: simple_potential(Y, args), tide_p=tp, npa_p=npp,
-                 options=used, chunk_driver=_simple_driver.simple_chunk,
-                 step_driver=_simple_driver.simple_initial_step, internal=internal)
-
-
-def _secondary_frame_form() -> InternalForm:
-    """InternalForm of kernels/simple_bframe.py. The primary's attitude QA is constant in the simple
-    model; from_internal takes it from the reference common state ``y_ref`` (the state the run
-    started from, carried in IntegratorState.y), so it is reproduced bit for bit."""
-
-    def to_internal(y):
-        y = np.ascontiguousarray(y, dtype=np.float64)
-        z = np.empty(_sb.N_INTERNAL)
-        _sb.to_bframe(y, z)
-        return z
-
-    def from_internal(Z, y_ref):
-        Z = np.ascontiguousarray(np.atleast_2d(Z), dtype=np.float64)
-        Y = np.empty((Z.shape[0], N_STATE))
-        _sb.from_bframe(Z, np.ascontiguousarray(np.asarray(y_ref, dtype=np.float64)[6:10]), Y)
-        return Y
-
-    def scale(sc):
-        out = np.empty(_sb.N_INTERNAL)
-        _sb.bframe_scale(np.ascontiguousarray(sc, dtype=np.float64), out)
-        return out
-
-    return InternalForm(name="secondary-frame", n=_sb.N_INTERNAL, rhs=_sb.bframe_rhs,
-                        guard=_sb.bframe_guard, chunk_driver=_bframe_driver.bframe_chunk,
-                        step_driver=_bframe_driver.bframe_initial_step, to_internal=to_internal,
-                        from_internal=from_internal, scale=scale)

@@ -1,0 +1,107 @@
+"""The "simple" model: spherical primary + ellipsoidal secondary (Meyer+23 §3; note §A).
+
+Registered in :mod:`mutual_potential.models` as ``"simple"``::
+
+    m = build_model("simple", system)                                   # inertial form (default)
+    m = build_model("simple", system, formulation="secondary-frame")    # the paper's variables
+
+Bodies: a sphere for the primary (its figure is not seen: the primary acts as a point mass) and an
+ellipsoid (or sphere) for the secondary, degree-2 mutual potential (MacCullagh). Dissipation: the
+shared constant-Q tidal kernel and the NPA effective torque (the same kernels as the hifi model).
+Equations: kernels/simple_rhs.py (common 20-element state) and kernels/simple_bframe.py (the
+secondary-frame internal form). Compiled drivers: kernels/simple_driver.py and
+kernels/bframe_driver.py (module-attribute binding so numba caches them on disk).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import bframe_driver as _bframe_driver
+from .kernels import simple_bframe as _sb
+from .kernels import simple_driver as _simple_driver
+from .kernels.simple_rhs import (N_SYS_PARAMS, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL,
+                                 simple_guard, simple_potential, simple_rhs)
+from .models import (InternalForm, Model, SpecError, SystemSpec, _check_sync, _choice, npa_params,
+                     register_model, tide_params)
+from .state import N_STATE
+
+__all__ = ["SIMPLE_FORMULATIONS"]
+
+#: Variables method "dop853" integrates the simple model in (option ``formulation``).
+SIMPLE_FORMULATIONS = ("secondary-frame", "inertial")
+
+
+@register_model("simple")
+def _build_simple(system: SystemSpec, **options) -> Model:
+    """Sphere–ellipsoid model of Meyer+23 §3 (note §A) in the inertial state form of DESIGN.md.
+
+    Options: sync_x_axis ("to-primary" default | "from-primary"), the synchronous-frame x axis used
+    for the Euler angles (note §E.6, UNVERIFIED convention); formulation ("inertial" default |
+    "secondary-frame"): the variables method "dop853" integrates. "secondary-frame" is the paper's form
+    (kernels/simple_bframe.py: position, velocity and both spins in the secondary's frame, plus its
+    attitude; ~4x cheaper right-hand side), "inertial" the common 20-element state (kernels/simple_rhs.py).
+    Both are the same equations; samples, diagnostics and checkpoints are the common state either way.
+    "inertial" stays the default: with "secondary-frame" the ci check
+    ``convergence.dense_output.proportionality`` measures 3.60 against its a-priori bound of 2
+    (README "Physics choices"), so that form is offered as an option, not the default.
+    """
+    used, rest = _check_sync(options)
+    form = rest.pop("formulation", "inertial")
+    _choice("options.formulation", form, SIMPLE_FORMULATIONS)
+    used["formulation"] = form
+    if rest:
+        raise SpecError(f"unknown option(s) for model 'simple': {sorted(rest)}")
+    A, B = system.primary, system.secondary
+    if A.kind != "sphere":
+        raise SpecError(f"model 'simple' needs a spherical primary, got primary.kind={A.kind!r}")
+    if B.kind not in ("ellipsoid", "sphere"):
+        raise SpecError(f"model 'simple' needs an ellipsoidal (or spherical) secondary, "
+                        f"got secondary.kind={B.kind!r}")
+    sp = np.zeros(N_SYS_PARAMS)
+    sp[SP_MUA] = system.G * A.mass
+    sp[SP_MB] = B.mass
+    sp[SP_MRED] = system.reduced_mass
+    sp[SP_IA:SP_IA + 3] = A.inertia
+    sp[SP_IB:SP_IB + 3] = B.inertia
+    sp[SP_RCOLL] = A.radius_eq + B.max_extent
+    tp = tide_params(system)
+    npp = npa_params(system)
+    args = (sp, tp, npp)
+    internal = None
+    if form == "secondary-frame":
+        if not (A.inertia[0] == A.inertia[1] == A.inertia[2]):
+            raise SpecError("formulation 'secondary-frame' needs an isotropic primary (equal moments), "
+                            f"got {A.inertia!r}")
+        internal = _secondary_frame_form()
+    return Model(name="simple", rhs=simple_rhs, guard=simple_guard, args=args, system=system,
+                 potential_fn=lambda Y: simple_potential(Y, args), tide_p=tp, npa_p=npp,
+                 options=used, chunk_driver=_simple_driver.simple_chunk,
+                 step_driver=_simple_driver.simple_initial_step, internal=internal)
+
+
+def _secondary_frame_form() -> InternalForm:
+    """InternalForm of kernels/simple_bframe.py. The primary's attitude QA is constant in the simple
+    model; from_internal takes it from the reference common state ``y_ref`` (the state the run
+    started from, carried in IntegratorState.y), so it is reproduced bit for bit."""
+
+    def to_internal(y):
+        y = np.ascontiguousarray(y, dtype=np.float64)
+        z = np.empty(_sb.N_INTERNAL)
+        _sb.to_bframe(y, z)
+        return z
+
+    def from_internal(Z, y_ref):
+        Z = np.ascontiguousarray(np.atleast_2d(Z), dtype=np.float64)
+        Y = np.empty((Z.shape[0], N_STATE))
+        _sb.from_bframe(Z, np.ascontiguousarray(np.asarray(y_ref, dtype=np.float64)[6:10]), Y)
+        return Y
+
+    def scale(sc):
+        out = np.empty(_sb.N_INTERNAL)
+        _sb.bframe_scale(np.ascontiguousarray(sc, dtype=np.float64), out)
+        return out
+
+    return InternalForm(name="secondary-frame", n=_sb.N_INTERNAL, rhs=_sb.bframe_rhs,
+                        guard=_sb.bframe_guard, chunk_driver=_bframe_driver.bframe_chunk,
+                        step_driver=_bframe_driver.bframe_initial_step, to_internal=to_internal,
+                        from_internal=from_internal, scale=scale)
