@@ -665,7 +665,7 @@ def _validate(s: Scenario) -> Scenario:
     it = s.integrator
     from mutual_potential.integrate import METHODS
 
-    _choice("integrator.method", it.method, METHODS)
+    _choice("integrator.method", it.method, tuple(METHODS))
     for k in ("rtol", "atol"):
         _positive(f"integrator.{k}", getattr(it, k))
     for k, lo, hi in (("rtol", MIN_RTOL, MAX_RTOL), ("atol", MIN_ATOL, MAX_ATOL)):

@@ -432,12 +432,6 @@ def _run_scenario_pinned(scenario: Scenario, model: str, out_dir, progress, call
                          recorder, record_as, y0, y_pre_impact, inputs) -> RunResult:
     setup, mdl = build_setup(scenario, model, model_options=model_options)
     preflight.warn_implausible(setup)  # [integrity] e.g. a mesh in km
-    if scenario.integrator.tide_events and not (scenario.integrator.method == "dop853"
-                                                and getattr(mdl, "internal", None) is not None):
-        raise ConfigError("integrator.tide_events", "tidal-band event location exists only for method 'dop853' "
-                          "with the simple model's secondary-frame form (--set options.formulation="
-                          f"secondary-frame); this run uses model {model!r} with method "
-                          f"{scenario.integrator.method!r}")
     setup = _with_initial_state(setup, y0, y_pre_impact)
     out = None
     if out_dir is not None:

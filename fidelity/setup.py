@@ -58,6 +58,8 @@ __all__ = [
     "stroboscopic_period",
     "fit_density_stroboscopic",
     "model_uses_primary_figure",
+    "model_info",
+    "check_integrator",
     "build_setup",
     "separation_for_period",
     "delta_v_impact",
@@ -319,9 +321,45 @@ def primary_epsilon(body, r: float) -> float:
     return 1.5 / r**2 * (C_ - 0.5 * (A_ + B_)) / body.mass
 
 
+def model_info(model_name: str):
+    """The registered model's :class:`~mutual_potential.models.ModelInfo` (without building it);
+    an unknown name is a ConfigError on field ``model``."""
+    from mutual_potential import models
+
+    if model_name not in models.available_models():
+        raise ConfigError("model", f"unknown model '{model_name}' (available: "
+                          f"{', '.join(models.available_models())})")
+    return models.model_info(model_name)
+
+
 def model_uses_primary_figure(model_name: str) -> bool:
-    """Whether the model's gravity includes the primary's figure (sphere–ellipsoid: no, note §A.3)."""
-    return model_name != "simple"
+    """Whether the model's gravity includes the primary's figure (``ModelInfo.uses_primary_figure``;
+    the sphere–ellipsoid model: no, note §A.3)."""
+    return model_info(model_name).uses_primary_figure
+
+
+def check_integrator(scenario: Scenario, model_name: str, mdl) -> None:
+    """``[integrator]`` against what the built model declares (``Model.info``, integrate.METHODS):
+    the method is one it supports, a conservative-only method has tides and NPA off, and
+    ``tide_events`` needs a method and a formulation that locate the events. ConfigError otherwise."""
+    from mutual_potential import integrate, models
+
+    it = scenario.integrator
+    try:
+        meth = integrate.check_method(mdl, it.method)
+    except integrate.IntegrationError as exc:
+        users = [n for n in models.available_models() if it.method in models.model_info(n).methods]
+        raise ConfigError("integrator.method", f"{exc} (models with method '{it.method}': "
+                          f"{', '.join(users)})") from None
+    if it.tide_events:
+        info = mdl.info
+        if not (meth.tide_events and mdl.options.get("formulation") in info.event_formulations):
+            where = [f"model '{n}' with options.formulation={f}" for n in models.available_models()
+                     for f in models.model_info(n).event_formulations]
+            raise ConfigError("integrator.tide_events", "tidal-band event location exists only for "
+                              f"method(s) {', '.join(k for k, m in integrate.METHODS.items() if m.tide_events)} "
+                              f"with {'; '.join(where)}; this run uses model {model_name!r} with method "
+                              f"{it.method!r}")
 
 
 def synchronous_rate(G: float, primary, secondary, r: float, include_primary_figure: bool = False) -> float:
@@ -733,8 +771,7 @@ def _build_model(model: str, system, scenario: Scenario, model_options: dict | N
     """``build_model`` with the scenario's ``[options]``; bad input becomes a ConfigError."""
     from mutual_potential import models
 
-    if model not in models.available_models():
-        raise ConfigError("model", f"unknown model '{model}' (available: {', '.join(models.available_models())})")
+    model_info(model)  # ConfigError on field "model" for an unknown name
     opts = dict(scenario.options)
     if model_options:
         opts.update(model_options)
@@ -826,13 +863,7 @@ def build_setup(scenario: Scenario, model: str = "simple", *, model_options: dic
         rho_a = rho_b = fit.density
     system = build_system(scenario, rho_a, rho_b, model=model)
     mdl = _build_model(model, system, scenario, model_options)
-    if scenario.integrator.method == "lgvi":  # fixed-step variational integrator (mutual_potential.integrate)
-        if getattr(mdl, "lgvi_driver", None) is None:
-            raise ConfigError("integrator.method", f"method 'lgvi' is not available for model '{model}' "
-                              "(only the hifi model has a Lie-group variational integrator)")
-        if system.tides.enabled or system.npa.enabled:
-            raise ConfigError("integrator.method", "method 'lgvi' is for conservative runs only (note §D.10): "
-                              "set dissipation.tides = false and dissipation.npa = false, or use 'dop853'")
+    check_integrator(scenario, model, mdl)
     # The pre-impact equilibrium: with the secondary's pre-impact shape when the impact reshapes it
     # (same mean radius and density: mass conserved), at the separation solved for the period when
     # run.fit_separation (the measured masses and pre-impact period fix it, Kepler + figure terms).

@@ -44,7 +44,8 @@ from .kernels import hifi_rhs as _hk
 from .kernels import lgvi as _lg
 from .kernels import mutual as _mu
 from .kernels import mutual_fused as _mf
-from .models import Model, SpecError, SystemSpec, _check_sync, npa_params, register_model, tide_params
+from .models import (Model, ModelInfo, SpecError, SystemSpec, _check_sync, npa_params, register_model,
+                     tide_params)
 
 # The compiled drivers below pass hifi_rhs / hifi_gravity to the generic kernels as first-class
 # function values. Referenced as plain globals of this module they count as "dynamic globals" and
@@ -55,7 +56,7 @@ from mutual_potential import hifi as _self  # noqa: E402  (partially initialised
 
 __all__ = ["hifi_rhs", "hifi_gravity", "hifi_potential", "hifi_chunk", "hifi_initial_step",
            "hifi_lgvi_chunk", "hifi_rhs_general", "build_hifi", "convergence_limit", "PRINCIPAL_TOL",
-           "GRAVITY_KERNELS"]
+           "GRAVITY_KERNELS", "INFO"]
 
 #: Largest accepted product of inertia of a body's integrals, relative to the trace of its second
 #: moments (polyhedra.to_principal_frame leaves ~1e-15; Euler's equations use the diagonal inertia).
@@ -74,6 +75,13 @@ A_C, A_RA, A_TBP, A_DVDR, A_MB, A_MA, A_WORK = range(10, 17)
 #: table of mutual_potential.expansion with the full rotation of T_B. Same truncated series, equal to
 #: rounding (tests/test_fused.py); "general" is kept as the reference and for benchmarks.
 GRAVITY_KERNELS = ("fused", "general")
+
+#: What the hifi model is (models.ModelInfo): both figures are seen; DOP853, Adams, and the LGVI for
+#: conservative runs; the common state only; expansion orders MIN_ORDER..MAX_ORDER (note §D.6).
+INFO = ModelInfo(name="hifi", summary="full two-rigid-body problem, order-N mutual potential (note §D): "
+                 "polyhedron, ellipsoid or sphere for either body", uses_primary_figure=True,
+                 methods=("dop853", "adams", "lgvi"),
+                 expansion_orders=tuple(range(_exp.MIN_ORDER, _exp.MAX_ORDER + 1)))
 
 
 # ---- default path: fused tables ---------------------------------------------------------------
@@ -226,7 +234,7 @@ def build_hifi(system: SystemSpec, order: int | None = None, sync_x_axis: str = 
     return _build_hifi(system, order=order, sync_x_axis=sync_x_axis)
 
 
-@register_model("hifi")
+@register_model("hifi", INFO)
 def _build_hifi(system: SystemSpec, **options) -> Model:
     """Full two-rigid-body model at expansion order N (note §D.6–D.9).
 

@@ -43,7 +43,51 @@ from .state import N_STATE, check_state
 DEFAULT_RTOL = 3e-13
 DEFAULT_ATOL = 3e-13
 DEFAULT_MAX_STEPS = 50_000_000
-METHODS = ("dop853", "adams", "lgvi")
+
+
+@dataclass(frozen=True)
+class Method:
+    """One integration method (an entry of :data:`METHODS`, like scipy.integrate's ``METHODS``).
+
+    name : the ``method`` argument of :func:`integrate_chunk` (TOML ``integrator.method``).
+    summary : one line for the CLI and README listings.
+    engine : "compiled" (the step loop runs in numba, never returning to Python inside a chunk) or
+        "python" (the model's jitted rhs is called from Python at every evaluation).
+    adaptive : error-controlled step size (rtol/atol apply) vs a fixed step (``step``).
+    dense_output : samples come from an interpolant at any requested time (False: every sample time
+        must lie on the fixed step grid).
+    exact_chunking : a run cut into chunks is bit-identical to an uninterrupted one (resume).
+    conservative_only : refuses tides and NPA (a variational integrator of a conservative system).
+    tide_events : can locate the tidal band's edges (``tide_events=True``) in a model's internal form.
+    model_field : the :class:`~mutual_potential.models.Model` field holding the compiled driver the
+        method needs (None: the model's rhs/guard suffice). A model that declares the method in its
+        ``ModelInfo.methods`` must set it (checked by build_model).
+    """
+
+    name: str
+    summary: str
+    engine: str
+    adaptive: bool
+    dense_output: bool
+    exact_chunking: bool
+    conservative_only: bool
+    tide_events: bool = False
+    model_field: Optional[str] = None
+
+
+#: Every integration method, by name (the module docstring describes each).
+METHODS: "dict[str, Method]" = {m.name: m for m in (
+    Method("dop853", "compiled adaptive Dormand–Prince 8(5,3) with dense output, exact chunking",
+           engine="compiled", adaptive=True, dense_output=True, exact_chunking=True,
+           conservative_only=False, tide_events=True),
+    Method("adams", "variable-order Adams (SciPy VODE), like the paper's integrator; Python-level, slow",
+           engine="python", adaptive=True, dense_output=True, exact_chunking=False,
+           conservative_only=False),
+    Method("lgvi", "fixed-step Lie-group variational integrator (note §D.10), 200 steps per shortest "
+           "period dividing the output cadence; conservative runs only",
+           engine="compiled", adaptive=False, dense_output=False, exact_chunking=True,
+           conservative_only=True, model_field="lgvi_driver"),
+)}
 
 STATUS_MESSAGES = {
     0: "done",
@@ -141,7 +185,7 @@ def initial_step(model, t0: float, y0, rtol: float = DEFAULT_RTOL, atol: float =
 
 
 def _first_step(model, t0, y0, f0, rtol, atol_v) -> float:
-    drv = getattr(model, "step_driver", None)
+    drv = model.step_driver
     if drv is not None:
         return float(drv(model.args, float(t0), y0, f0, float(rtol), np.ascontiguousarray(atol_v)))
     return float(_dop.initial_step(model.rhs, model.args, float(t0), y0, f0, float(rtol),
@@ -153,7 +197,7 @@ def initial_state(model, y0, t0: float = 0.0, rtol: float = DEFAULT_RTOL,
     """IntegratorState at (t0, y0) with the atol scale of y0 and Hairer's first step."""
     y0 = check_state(y0).copy()
     sc = atol_scale(y0)
-    form = getattr(model, "internal", None)
+    form = model.internal
     if form is not None:
         z0 = form.to_internal(y0)
         f0 = np.empty(form.n)
@@ -178,6 +222,27 @@ def _dense_buffers(state: IntegratorState, has_pend: bool, n: int, k: int):
     return (pF, pY, np.empty((k, n)), np.empty(n), np.empty(n), np.empty(n), np.empty((_dop.N_INTERP, n)))
 
 
+def check_method(model, method: str) -> "Method":
+    """The :data:`METHODS` entry of ``method`` after checking that ``model`` can be integrated with it:
+    the model declares the method (``Model.info.methods``, its compiled driver is set) and, for a
+    conservative-only method, its tides and NPA are off. IntegrationError names what is wrong."""
+    meth = METHODS.get(method)
+    if meth is None:
+        raise IntegrationError(f"method must be one of {tuple(METHODS)}, got {method!r}")
+    info = model.info
+    if info is not None and method not in info.methods:
+        raise IntegrationError(f"model {model.name!r} does not support method {method!r} "
+                               f"(it supports {', '.join(info.methods)})")
+    if meth.model_field is not None and getattr(model, meth.model_field) is None:
+        raise IntegrationError(f"model {model.name!r} provides no Model.{meth.model_field} "
+                               f"(needed by method {method!r})")
+    sy = model.system
+    if meth.conservative_only and (sy.tides.enabled or sy.npa.enabled):
+        raise IntegrationError(f"method {method!r} is for conservative runs only (variational integrator, "
+                               "note §D.10): switch off tides and NPA or use method 'dop853'")
+    return meth
+
+
 def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop853",
                     rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
                     max_steps: int = DEFAULT_MAX_STEPS, h_min: float = 0.0,
@@ -193,8 +258,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     (kernels.simple_bframe.bframe_tide_event) instead of letting the error control find them. Same
     equations. Refused (IntegrationError) for any other model or method: never silently ignored.
     """
-    if method not in METHODS:
-        raise IntegrationError(f"method must be one of {METHODS}, got {method!r}")
+    check_method(model, method)
     _check_tols(rtol, atol)
     ts = np.ascontiguousarray(np.asarray(t_samples, dtype=np.float64).reshape(-1))
     if ts.size == 0:
@@ -209,7 +273,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     t_first_ok = state.dense_t_old if has_pend else state.t
     if ts[0] < t_first_ok or (has_pend and ts[0] == t_first_ok):
         raise IntegrationError(f"t_samples start at {ts[0]!r}, before the state time {state.t!r}")
-    if tide_events and (method != "dop853" or getattr(model, "internal", None) is None):
+    if tide_events and not (METHODS[method].tide_events and model.internal is not None):
         raise IntegrationError("tide_events needs method 'dop853' and a model with an internal form "
                                "(the simple model's formulation 'secondary-frame')")
     if method == "lgvi":
@@ -218,7 +282,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
         if has_pend and ts[0] < state.t:
             raise IntegrationError("method 'adams' cannot sample before the state time")
         return _adams_chunk(model, state, ts, rtol, atol, int(max_steps), h_min)
-    form = getattr(model, "internal", None)
+    form = model.internal
     if form is not None:
         return _internal_chunk(model, form, state, ts, rtol, atol, int(max_steps), h_min, has_pend,
                                bool(tide_events))
@@ -240,7 +304,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
         h = _first_step(model, float(state.t), y, f, rtol, atol * sc)
         nfev0 += 1
     pF, pY, Y, y_end, f_end, yold_end, F_end = _dense_buffers(state, has_pend, N_STATE, ts.size)
-    drv = getattr(model, "chunk_driver", None)
+    drv = model.chunk_driver
     if drv is not None:
         call = (drv, model.args)
     else:
@@ -386,14 +450,8 @@ def lgvi_step(state: IntegratorState, t_samples, step: Optional[float] = None) -
 
 
 def _lgvi_chunk(model, state, ts, max_steps, step):
-    drv = getattr(model, "lgvi_driver", None)
-    if drv is None:
-        raise IntegrationError(f"model {model.name!r} provides no LGVI (method 'lgvi' needs "
-                               "Model.lgvi_driver; the hifi model has one)")
+    drv = model.lgvi_driver
     sy = model.system
-    if sy.tides.enabled or sy.npa.enabled:
-        raise IntegrationError("method 'lgvi' is for conservative runs only (variational integrator, "
-                               "note §D.10): switch off tides and NPA or use method 'dop853'")
     if ts[0] < state.t:
         raise IntegrationError(f"t_samples start at {ts[0]!r}, before the state time {state.t!r}")
     h = lgvi_step(state, ts, step)

@@ -13,6 +13,8 @@ The shared tidal and NPA parameter arrays are built by :func:`tide_params` and :
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 import importlib
 import math
 from dataclasses import dataclass, field
@@ -278,12 +280,15 @@ class Model:
     chunk_driver: Any = field(default=None, repr=False)
     step_driver: Any = field(default=None, repr=False)
     # --- hifi hook: fixed-step LGVI driver (kernels.lgvi.lgvi_chunk with the model's gravity and guard
-    # bound, arguments (args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end)); None: the model
-    # has no LGVI (integrate.py method "lgvi" refuses it). Set by mutual_potential/hifi.py.
+    # bound, arguments (args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end)); required when
+    # the model's ModelInfo.methods lists "lgvi" (integrate.METHODS["lgvi"].model_field). Set by
+    # mutual_potential/hifi.py.
     lgvi_driver: Any = field(default=None, repr=False)
     # --- optional internal integration form (InternalForm) used by method "dop853"; None: the
     # common state is integrated with rhs/guard.
     internal: Any = field(default=None, repr=False)
+    # --- what the model is (ModelInfo of its registration; set by the registered builder).
+    info: Any = field(default=None, repr=False)
 
     @property
     def sync_sign(self) -> float:
@@ -336,18 +341,82 @@ class Model:
         return out
 
 
-_REGISTRY: Dict[str, Callable[..., Model]] = {}
-# Built-in models live in their own modules (imported on first use by build_model / available_models).
+@dataclass(frozen=True)
+class ModelInfo:
+    """What a registered model is, declared with its registration and available without building it
+    (fidelity.setup needs it before it builds the system: :func:`model_info`).
+
+    name : registry name. summary : one line for the CLI / README listings.
+    uses_primary_figure : whether the model's gravity sees the primary's figure (False: the primary
+        acts as a point mass, the set-up replaces a non-spherical primary by its volume-equivalent
+        sphere and the equilibrium omits the primary's J2 term, note §E.3).
+    methods : the integration methods it supports (keys of mutual_potential.integrate.METHODS; a
+        method's ``conservative_only`` flag says whether it refuses tides and NPA).
+    formulations : values of the model option ``formulation`` (the variables method "dop853"
+        integrates), default first; () = no such option (the common 20-element state only).
+    event_formulations : the formulations whose internal form locates the tidal band's edges
+        (``integrator.tide_events``).
+    expansion_orders : values of the model option ``order`` (degree of the mutual-potential
+        expansion); () = fixed degree 2 (MacCullagh), no such option.
+    """
+
+    name: str
+    summary: str
+    uses_primary_figure: bool
+    methods: tuple
+    formulations: tuple = ()
+    event_formulations: tuple = ()
+    expansion_orders: tuple = ()
+
+    def __post_init__(self):
+        from .integrate import METHODS
+
+        bad = [m for m in self.methods if m not in METHODS]
+        if not self.methods or bad:
+            raise SpecError(f"model {self.name!r}: methods must be a non-empty subset of {tuple(METHODS)}, "
+                            f"got {self.methods!r}")
+        if not set(self.event_formulations) <= set(self.formulations):
+            raise SpecError(f"model {self.name!r}: event_formulations {self.event_formulations!r} are not "
+                            f"among its formulations {self.formulations!r}")
+
+    @property
+    def conservative_only_methods(self) -> tuple:
+        """The supported methods that refuse tides and NPA (e.g. "lgvi")."""
+        from .integrate import METHODS
+
+        return tuple(m for m in self.methods if METHODS[m].conservative_only)
+
+
+@dataclass(frozen=True)
+class _Entry:
+    builder: Callable[..., Model]
+    info: ModelInfo
+
+
+_REGISTRY: Dict[str, _Entry] = {}
+# Built-in models live in their own modules, imported on first use (build_model, model_info).
 _LAZY = {"simple": "mutual_potential.simple", "hifi": "mutual_potential.hifi"}
 
 
-def register_model(name: str):
-    """Decorator registering ``builder(system, **options) -> Model`` under ``name``."""
+def register_model(name: str, info: ModelInfo):
+    """Decorator registering ``builder(system, **options) -> Model`` under ``name`` with its
+    :class:`ModelInfo`. The decorated builder returns its Model with ``info`` attached, and
+    :func:`build_model` checks that the model sets the compiled driver of every method it declares."""
+    if not isinstance(info, ModelInfo) or info.name != name:
+        raise SpecError(f"model {name!r} must be registered with ModelInfo(name={name!r}, ...)")
+
     def deco(fn):
-        if name in _REGISTRY and _REGISTRY[name] is not fn:
+        old = _REGISTRY.get(name)
+        if old is not None and old.builder.__wrapped__ is not fn:
             raise SpecError(f"model {name!r} is already registered")
-        _REGISTRY[name] = fn
-        return fn
+
+        @functools.wraps(fn)
+        def build(system, **options):
+            m = fn(system, **options)
+            return m if m.info is info else dataclasses.replace(m, info=info)
+
+        _REGISTRY[name] = _Entry(build, info)
+        return build
     return deco
 
 
@@ -355,15 +424,32 @@ def available_models() -> tuple:
     return tuple(sorted(set(_REGISTRY) | set(_LAZY)))
 
 
-def build_model(name: str, system: SystemSpec, **options) -> Model:
-    """Build the registered model ``name`` for ``system`` (models in _LAZY are imported on demand)."""
+def _entry(name: str) -> _Entry:
     if name not in _REGISTRY and name in _LAZY:
         importlib.import_module(_LAZY[name])
     if name not in _REGISTRY:
         raise SpecError(f"unknown model {name!r}; available: {available_models()}")
+    return _REGISTRY[name]
+
+
+def model_info(name: str) -> ModelInfo:
+    """The :class:`ModelInfo` of the registered model ``name`` (without building it)."""
+    return _entry(name).info
+
+
+def build_model(name: str, system: SystemSpec, **options) -> Model:
+    """Build the registered model ``name`` for ``system`` (models in _LAZY are imported on demand)."""
+    from .integrate import METHODS
+
+    entry = _entry(name)
     if not isinstance(system, SystemSpec):
         raise SpecError("system must be a SystemSpec")
-    return _REGISTRY[name](system, **options)
+    m = entry.builder(system, **options)
+    for meth in entry.info.methods:
+        fld = METHODS[meth].model_field
+        if fld is not None and getattr(m, fld) is None:
+            raise SpecError(f"model {name!r} declares method {meth!r} but sets no Model.{fld}")
+    return m
 
 
 def _check_sync(options: dict):

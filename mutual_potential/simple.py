@@ -21,17 +21,22 @@ from .kernels import simple_bframe as _sb
 from .kernels import simple_driver as _simple_driver
 from .kernels.simple_rhs import (N_SYS_PARAMS, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL,
                                  simple_guard, simple_potential, simple_rhs)
-from .models import (InternalForm, Model, SpecError, SystemSpec, _check_sync, _choice, npa_params,
-                     register_model, tide_params)
+from .models import (InternalForm, Model, ModelInfo, SpecError, SystemSpec, _check_sync, _choice,
+                     npa_params, register_model, tide_params)
 from .state import N_STATE
 
-__all__ = ["SIMPLE_FORMULATIONS"]
+__all__ = ["SIMPLE_FORMULATIONS", "INFO"]
 
-#: Variables method "dop853" integrates the simple model in (option ``formulation``).
-SIMPLE_FORMULATIONS = ("secondary-frame", "inertial")
+#: What the simple model is (models.ModelInfo): the primary acts as a point mass (its figure is not
+#: seen, note §A.3); DOP853 or Adams; two formulations, the secondary-frame one with tidal-band events.
+INFO = ModelInfo(name="simple", summary="sphere–ellipsoid (Meyer+23 §3, note §A): point-mass primary, "
+                 "degree-2 secondary", uses_primary_figure=False, methods=("dop853", "adams"),
+                 formulations=("inertial", "secondary-frame"), event_formulations=("secondary-frame",))
+#: Variables method "dop853" integrates the simple model in (option ``formulation``; default first).
+SIMPLE_FORMULATIONS = INFO.formulations
 
 
-@register_model("simple")
+@register_model("simple", INFO)
 def _build_simple(system: SystemSpec, **options) -> Model:
     """Sphere–ellipsoid model of Meyer+23 §3 (note §A) in the inertial state form of DESIGN.md.
 
@@ -46,7 +51,7 @@ def _build_simple(system: SystemSpec, **options) -> Model:
     (README "Physics choices"), so that form is offered as an option, not the default.
     """
     used, rest = _check_sync(options)
-    form = rest.pop("formulation", "inertial")
+    form = rest.pop("formulation", SIMPLE_FORMULATIONS[0])
     _choice("options.formulation", form, SIMPLE_FORMULATIONS)
     used["formulation"] = form
     if rest:
