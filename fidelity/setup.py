@@ -349,8 +349,8 @@ def check_integrator(scenario: Scenario, model_name: str, mdl) -> None:
         meth = integrate.check_method(mdl, it.method)
     except integrate.IntegrationError as exc:
         users = [n for n in models.available_models() if it.method in models.model_info(n).methods]
-        raise ConfigError("integrator.method", f"{exc} (models with method '{it.method}': "
-                          f"{', '.join(users)})") from None
+        hint = "" if model_name in users else f" (models with method '{it.method}': {', '.join(users)})"
+        raise ConfigError("integrator.method", f"{exc}{hint}") from None
     if it.tide_events:
         info = mdl.info
         if not (meth.tide_events and mdl.options.get("formulation") in info.event_formulations):

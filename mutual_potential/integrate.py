@@ -50,7 +50,7 @@ class Method:
     """One integration method (an entry of :data:`METHODS`, like scipy.integrate's ``METHODS``).
 
     name : the ``method`` argument of :func:`integrate_chunk` (TOML ``integrator.method``).
-    summary : one line for the CLI and README listings.
+    label : short name of the scheme (messages). summary : one line for the CLI and README listings.
     engine : "compiled" (the step loop runs in numba, never returning to Python inside a chunk) or
         "python" (the model's jitted rhs is called from Python at every evaluation).
     adaptive : error-controlled step size (rtol/atol apply) vs a fixed step (``step``).
@@ -65,6 +65,7 @@ class Method:
     """
 
     name: str
+    label: str
     summary: str
     engine: str
     adaptive: bool
@@ -77,13 +78,13 @@ class Method:
 
 #: Every integration method, by name (the module docstring describes each).
 METHODS: "dict[str, Method]" = {m.name: m for m in (
-    Method("dop853", "compiled adaptive Dormand–Prince 8(5,3) with dense output, exact chunking",
+    Method("dop853", "DOP853", "compiled adaptive Dormand–Prince 8(5,3) with dense output, exact chunking",
            engine="compiled", adaptive=True, dense_output=True, exact_chunking=True,
            conservative_only=False, tide_events=True),
-    Method("adams", "variable-order Adams (SciPy VODE), like the paper's integrator; Python-level, slow",
+    Method("adams", "Adams (VODE)", "variable-order Adams (SciPy VODE), like the paper's integrator; Python-level, slow",
            engine="python", adaptive=True, dense_output=True, exact_chunking=False,
            conservative_only=False),
-    Method("lgvi", "fixed-step Lie-group variational integrator (note §D.10), 200 steps per shortest "
+    Method("lgvi", "LGVI", "fixed-step Lie-group variational integrator (note §D.10), 200 steps per shortest "
            "period dividing the output cadence; conservative runs only",
            engine="compiled", adaptive=False, dense_output=False, exact_chunking=True,
            conservative_only=True, model_field="lgvi_driver"),
@@ -231,8 +232,8 @@ def check_method(model, method: str) -> "Method":
         raise IntegrationError(f"method must be one of {tuple(METHODS)}, got {method!r}")
     info = model.info
     if info is not None and method not in info.methods:
-        raise IntegrationError(f"model {model.name!r} does not support method {method!r} "
-                               f"(it supports {', '.join(info.methods)})")
+        raise IntegrationError(f"model {model.name!r} provides no {meth.label} (method {method!r}; it "
+                               f"supports {', '.join(info.methods)})")
     if meth.model_field is not None and getattr(model, meth.model_field) is None:
         raise IntegrationError(f"model {model.name!r} provides no Model.{meth.model_field} "
                                f"(needed by method {method!r})")
