@@ -45,7 +45,6 @@ import numpy as np
 from . import metrics as M
 
 __all__ = [
-    "TRUNCATED_MODELS",
     "RESOLVE_FACTOR",
     "per_model_metrics",
     "metric_value",
@@ -58,8 +57,6 @@ __all__ = [
     "check_line",
 ]
 
-#: Models with an expansion order (truncation uncertainty by a rerun at order N + order_step).
-TRUNCATED_MODELS = ("hifi",)
 #: A difference is resolved when larger than RESOLVE_FACTOR x the combined uncertainty.
 RESOLVE_FACTOR = 3.0
 
@@ -217,10 +214,13 @@ def compute_budget(scenario, results: Mapping[str, Any], models: Mapping[str, st
         model = models[lab]
         setup = results[lab].setup
         mdl = _build_model(model, setup.system, scenario, model_options)   # once per model, reused below
-        order = mdl.options.get("order") if model in TRUNCATED_MODELS else None
+        # a model with an expansion order (ModelInfo.expansion_orders): truncation uncertainty by a
+        # rerun at order N + order_step
+        truncated = bool(mdl.info.expansion_orders)
+        order = mdl.options.get("order") if truncated else None
         rerun(lab, "numerical", dataclasses.replace(setup, scenario=tight), mdl, tight.integrator.rtol,
               tight.integrator.atol, order)
-        if model in TRUNCATED_MODELS:
+        if truncated:
             opts = dict(model_options or {})
             opts["order"] = int(order) + int(order_step)
             mdl_hi = _build_model(model, setup.system, scenario, opts)

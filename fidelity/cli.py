@@ -29,14 +29,16 @@ __all__ = ["main", "build_parser"]
 
 ENTRY_POINT_GROUP = "fidelity.commands"
 #: In-tree contributors tried in addition to installed entry points (running from a source tree).
-_IN_TREE = (("fidelity.checks.cli", "register"), ("fidelity.reference", "register"))
+_IN_TREE = (("fidelity.checks.cli", "register"), ("fidelity.reference", "register"),
+            ("fidelity.listing", "register"))
 
 
 def _add_run(sub) -> None:
     p = sub.add_parser("run", help="integrate a scenario and write timeseries.parquet + summary.json",
                        description="Integrate a built-in scenario or a TOML file with a registered model.")
     p.add_argument("scenario", nargs="?", help="built-in name (see 'fidelity scenarios') or path to a .toml file")
-    p.add_argument("--model", default="simple", help="registered model: simple (sphere-ellipsoid) or hifi")
+    p.add_argument("--model", default="simple", help="registered model: simple (sphere-ellipsoid) or hifi "
+                   "(see 'fidelity models')")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--years", type=float, help="run length in Julian years (overrides run.years/run.days)")
     g.add_argument("--days", type=float, help="run length in days (overrides run.years/run.days)")
@@ -212,9 +214,14 @@ def _preflight_run(args):
         raise ConfigError("repair", "--repair works with --resume DIR only")
     if args.resume:
         return None
-    if args.order is not None and args.model != "hifi":
-        raise ConfigError("order", f"--order sets the expansion order of the hifi model; the '{args.model}' "
-                          "model has none (use --model hifi, or drop --order)")
+    from fidelity.setup import model_info
+    from mutual_potential.models import available_models
+
+    if args.order is not None and not model_info(args.model).expansion_orders:
+        have = [n for n in available_models() if model_info(n).expansion_orders]
+        raise ConfigError("order", f"--order sets the expansion order of a model that has one "
+                          f"({', '.join(have)}); the '{args.model}' model has none (use --model "
+                          f"{have[0]}, or drop --order)")
     if args.out is not None:
         preflight.check_output_dir(args.out)
     for flag, path, example in (("mcap", args.mcap, "run.mcap"), ("rrd", args.rrd, "run.rrd")):

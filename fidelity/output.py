@@ -24,6 +24,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mutual_potential.columns import catalogue as _catalogue
+
 __all__ = [
     "COLUMNS",
     "COLUMN_DOCS",
@@ -48,50 +50,9 @@ __all__ = [
     "conservation_errors",
 ]
 
-#: Column -> (unit, meaning). Order = column order of the Parquet file (DESIGN.md Output contract).
-COLUMN_DOCS: dict[str, tuple[str, str]] = {
-    "t_s": ("s", "time since the start of the run (t = 0 is right after the impact)"),
-    "roll_rad": ("rad", "1-2-3 Euler angle theta1 of the secondary w.r.t. the synchronous frame (note §E.6)"),
-    "pitch_rad": ("rad", "1-2-3 Euler angle theta2 (note §E.6)"),
-    "yaw_rad": ("rad", "1-2-3 Euler angle theta3 (note §E.6)"),
-    "libration_rad": ("rad", "angle between the secondary's long axis and the direction to the primary, arccos (note §E.7)"),
-    "libration_signed_rad": ("rad", "signed planar libration -atan2(y, x) of the primary in B components (note §E.7)"),
-    "separation_m": ("m", "|R|, centre-to-centre distance"),
-    "a_m": ("m", "osculating semimajor axis of the mutual orbit, mu = G(M_A+M_B) (note §E.8)"),
-    "e": ("1", "osculating eccentricity (note §E.8)"),
-    "inc_rad": ("rad", "osculating inclination w.r.t. the N x-y plane (initial orbit plane)"),
-    "energy_orbit_J": ("J", "1/2 m |V|^2 + V_mutual (note §E.9)"),
-    "energy_secondary_J": ("J", "1/2 wB . I_B wB, secondary rotational energy"),
-    "energy_primary_J": ("J", "1/2 wA . I_A wA, primary rotational energy"),
-    "energy_free_J": ("J", "orbit + secondary (note §E.9)"),
-    "energy_total_J": ("J", "free + primary = total mechanical energy"),
-    "energy_min_J": ("J", "1/2 C thetadot_sync(r)^2, minimum rotational energy at the current separation (Scheeres 2009; Meyer+23 §6.1)"),
-    "energy_excess_J": ("J", "|secondary - min|"),
-    "energy_potential_J": ("J", "mutual gravitational potential energy V of the model (negative)"),
-    "Hx": ("kg m^2/s", "total angular momentum, N x component"),
-    "Hy": ("kg m^2/s", "total angular momentum, N y component"),
-    "Hz": ("kg m^2/s", "total angular momentum, N z component"),
-    "rx_m": ("m", "R: secondary relative to primary, N x"),
-    "ry_m": ("m", "R, N y"),
-    "rz_m": ("m", "R, N z"),
-    "vx_m_s": ("m/s", "V = dR/dt inertial relative velocity, N x"),
-    "vy_m_s": ("m/s", "V, N y"),
-    "vz_m_s": ("m/s", "V, N z"),
-    "qA_w": ("1", "primary attitude quaternion (A body -> N), scalar part, renormalised"),
-    "qA_x": ("1", "primary quaternion x"),
-    "qA_y": ("1", "primary quaternion y"),
-    "qA_z": ("1", "primary quaternion z"),
-    "wA_x": ("rad/s", "primary angular velocity, A body x"),
-    "wA_y": ("rad/s", "primary angular velocity, A body y"),
-    "wA_z": ("rad/s", "primary angular velocity, A body z"),
-    "qB_w": ("1", "secondary attitude quaternion (B body -> N), scalar part, renormalised"),
-    "qB_x": ("1", "secondary quaternion x"),
-    "qB_y": ("1", "secondary quaternion y"),
-    "qB_z": ("1", "secondary quaternion z"),
-    "wB_x": ("rad/s", "secondary angular velocity, B body x (long axis)"),
-    "wB_y": ("rad/s", "secondary angular velocity, B body y"),
-    "wB_z": ("rad/s", "secondary angular velocity, B body z (short axis)"),
-}
+#: Column -> (unit, meaning), from the one catalogue (mutual_potential.columns: also the frame and
+#: the viewer series). Order = column order of the Parquet file (DESIGN.md Output contract).
+COLUMN_DOCS: dict[str, tuple[str, str]] = {c.name: (c.unit, c.description) for c in _catalogue()}
 COLUMNS: tuple[str, ...] = tuple(COLUMN_DOCS)
 
 

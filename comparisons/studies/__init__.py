@@ -42,6 +42,7 @@ import sys
 from pathlib import Path
 
 from fidelity.config import ConfigError, parse_override
+from mutual_potential.models import available_models
 
 from ._common import StudyOptions
 
@@ -72,8 +73,8 @@ def run_study(name: str, opts: StudyOptions | None = None) -> dict:
     """Run the study ``name`` with options ``opts``; returns its summary data (also written to disk)."""
     mod = _module(name)
     opts = StudyOptions() if opts is None else opts
-    if opts.model not in ("simple", "hifi"):
-        raise ConfigError("model", f"unknown model '{opts.model}' (simple or hifi)")
+    if opts.model not in available_models():
+        raise ConfigError("model", f"unknown model '{opts.model}' ({' or '.join(available_models())})")
     if opts.years is not None and not opts.years > 0:
         raise ConfigError("years", f"must be > 0, got {opts.years}")
     if opts.workers is not None and opts.workers < 1:
@@ -94,7 +95,7 @@ def register(subparsers) -> None:
     p.add_argument("name", choices=list(STUDIES), metavar="name", help="study to run (see above)")
     p.add_argument("--out", default="studies", help="parent output directory (default: ./studies)")
     p.add_argument("--years", type=float, help="run length in Julian years (default: the study's, 200 or 5)")
-    p.add_argument("--model", default="simple", choices=("simple", "hifi"),
+    p.add_argument("--model", default="simple", choices=available_models(),
                    help="simple (sphere-ellipsoid) or hifi (polyhedral primary, order --order)")
     p.add_argument("--order", type=int, default=4, help="expansion order of the hifi model (default 4)")
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")

@@ -142,6 +142,16 @@ def default_mesh() -> str:
     return str(Path(p).resolve()) if p is not None else "default"
 
 
+def model_geometry(model: str, order: int) -> tuple[bool, int | None]:
+    """(whether a study run of ``model`` uses the polyhedral primary, its expansion order or None),
+    from the model's declared capabilities (mutual_potential.models.ModelInfo): a model that sees the
+    primary's figure gets the polyhedron, a model with an expansion order gets ``order``."""
+    from fidelity.setup import model_info
+
+    info = model_info(model)
+    return info.uses_primary_figure, (int(order) if info.expansion_orders else None)
+
+
 def study_scenario(a_over_b: float, b_over_c: float, years: float, *, model: str = "simple", order: int = 4,
                    mesh: str | None = None, overrides: Mapping[str, Any] | None = None,
                    cadence_s: float | None = None) -> Scenario:
@@ -157,10 +167,12 @@ def study_scenario(a_over_b: float, b_over_c: float, years: float, *, model: str
     ov: dict[str, Any] = {"secondary.axis_ratios": [float(a_over_b), float(b_over_c)], "run.years": float(years)}
     if cadence_s is not None:
         ov["run.output_cadence_s"] = float(cadence_s)
-    if model == "hifi":
+    figure, order_ = model_geometry(model, order)
+    if figure:
         ov["primary.shape"] = "polyhedron"
         ov["primary.mesh"] = mesh if mesh is not None else "default"
-        ov["hifi.order"] = int(order)
+        if order_ is not None:
+            ov["hifi.order"] = order_
     else:
         ov["primary.shape"] = "sphere"
         ov["primary.radius_m"] = 390.0

@@ -16,7 +16,8 @@ import numpy as np
 from fidelity import analytic as an
 from fidelity.units import YEAR_S
 
-from ._common import StudyOptions, default_mesh, last_time_above, run_points, secular_slope, series_point, write_json
+from ._common import (StudyOptions, default_mesh, last_time_above, model_geometry, run_points, secular_slope,
+                      series_point, write_json)
 
 DEFAULT_YEARS = 200.0
 N_BINS = 1000
@@ -31,14 +32,15 @@ def run_series(name: str, runs: list[dict], opts: StudyOptions, default_years: f
     """
     d = opts.study_dir(name)
     years = default_years if opts.years is None else float(opts.years)
-    mesh = default_mesh() if opts.model == "hifi" else None
+    figure, order = model_geometry(opts.model, opts.order)
+    mesh = default_mesh() if figure else None
     points = []
     for r in runs:
         ov = dict(opts.overrides)
         ov.update(r.get("overrides", {}))
         points.append({"label": r["label"], "a_over_b": float(r["a_over_b"]), "b_over_c": float(r["b_over_c"]),
                        "years": years, "model": opts.model,
-                       "order": int(opts.order) if opts.model == "hifi" else None, "mesh": mesh,
+                       "order": order, "mesh": mesh,
                        "overrides": ov, "n_bins": n_bins, "cadence_s": opts.cadence_s})
     res = run_points(points, series_point, d / "sweep", opts)
     out = {}

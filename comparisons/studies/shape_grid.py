@@ -39,8 +39,8 @@ import numpy as np
 from fidelity.config import ConfigError
 from fidelity.units import YEAR_S
 
-from ._common import (StudyOptions, WindowStats, default_mesh, fmt, pyplot, run_points, stream_run,
-                      study_scenario, write_json, write_text)
+from ._common import (StudyOptions, WindowStats, default_mesh, fmt, model_geometry, pyplot, run_points,
+                      stream_run, study_scenario, write_json, write_text)
 
 NAME = "shape-grid"
 DEFAULT_YEARS = 5.0
@@ -169,9 +169,10 @@ def warm_up(point: dict) -> None:
 
 def make_points(opts: StudyOptions, n: int, years: float, ab_range=AB_RANGE, bc_range=BC_RANGE) -> list[dict]:
     ab, bc = grid_axes(n, ab_range, bc_range)
-    mesh = default_mesh() if opts.model == "hifi" else None
+    figure, order = model_geometry(opts.model, opts.order)
+    mesh = default_mesh() if figure else None
     return [{"a_over_b": float(x), "b_over_c": float(y), "years": float(years), "model": opts.model,
-             "order": int(opts.order) if opts.model == "hifi" else None, "mesh": mesh,
+             "order": order, "mesh": mesh,
              "overrides": dict(opts.overrides), "cadence_s": opts.cadence_s}
             for y in bc for x in ab]
 

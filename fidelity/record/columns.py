@@ -12,13 +12,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from mutual_potential.columns import catalogue as _catalogue
+
 
 class RecordError(ValueError):
     """Invalid input to a recorder (bad column, shape, time order, model name, state)."""
 
 
 # ---------------------------------------------------------------------------------------------
-# Column catalogue (names from DESIGN.md "Output contract")
+# Column catalogue (mutual_potential.columns, DESIGN.md "Output contract")
 # ---------------------------------------------------------------------------------------------
 
 
@@ -31,57 +33,9 @@ class ColumnInfo:
     rerun_path: str | None
 
 
-def _vec(prefix: str, suffix: str, unit: str, what: str, frame: str) -> dict:
-    return {
-        f"{prefix}{c}{suffix}": ColumnInfo(unit, f"{what}, {c} component, {frame}", None)
-        for c in ("x", "y", "z")
-    }
-
-
-def _quat(prefix: str, body: str) -> dict:
-    return {
-        f"{prefix}{c}": ColumnInfo("1", f"attitude quaternion of the {body} ({body} body -> N), "
-                                        f"scalar-first, component {c}", None)
-        for c in ("w", "x", "y", "z")
-    }
-
-
-#: Every output-contract column: unit (SI), description, Rerun series sub-path.
-COLUMN_INFO: dict[str, ColumnInfo] = {
-    "t_s": ColumnInfo("s", "simulation time", None),
-    "roll_rad": ColumnInfo("rad", "1-2-3 Euler angle 1 (roll) of the secondary w.r.t. the "
-                                  "synchronous frame (note §E.6)", "euler/roll"),
-    "pitch_rad": ColumnInfo("rad", "1-2-3 Euler angle 2 (pitch) of the secondary w.r.t. the "
-                                   "synchronous frame (note §E.6)", "euler/pitch"),
-    "yaw_rad": ColumnInfo("rad", "1-2-3 Euler angle 3 (yaw) of the secondary w.r.t. the "
-                                 "synchronous frame (note §E.6)", "euler/yaw"),
-    "libration_rad": ColumnInfo("rad", "libration angle of the secondary", "libration"),
-    "libration_signed_rad": ColumnInfo("rad", "signed libration angle of the secondary",
-                                       "libration_signed"),
-    "separation_m": ColumnInfo("m", "centre-of-mass separation |R|", "separation"),
-    "a_m": ColumnInfo("m", "osculating semimajor axis of the mutual orbit", "elements/a"),
-    "e": ColumnInfo("1", "osculating eccentricity of the mutual orbit", "elements/e"),
-    "inc_rad": ColumnInfo("rad", "osculating inclination of the mutual orbit w.r.t. the N x-y "
-                                 "plane", "elements/inc"),
-    "energy_orbit_J": ColumnInfo("J", "orbit energy 1/2 m|V|^2 + V_mutual", "energy/orbit"),
-    "energy_secondary_J": ColumnInfo("J", "secondary rotational energy 1/2 wB.I_B wB",
-                                     "energy/secondary"),
-    "energy_primary_J": ColumnInfo("J", "primary rotational energy 1/2 wA.I_A wA",
-                                   "energy/primary"),
-    "energy_free_J": ColumnInfo("J", "free energy = orbit + secondary", "energy/free"),
-    "energy_total_J": ColumnInfo("J", "total energy = free + primary", "energy/total"),
-    "energy_min_J": ColumnInfo("J", "minimum secondary rotational energy 1/2 C thetadot^2(r) "
-                                    "(Scheeres 2009, Meyer+23 §6.1)", "energy/min"),
-    "energy_excess_J": ColumnInfo("J", "excess energy |secondary - min|", "energy/excess"),
-    "energy_potential_J": ColumnInfo("J", "mutual potential energy V", "energy/potential"),
-    **_vec("H", "", "kg m^2/s", "total angular momentum", "N frame"),
-    **_vec("r", "_m", "m", "position of the secondary relative to the primary", "N frame"),
-    **_vec("v", "_m_s", "m/s", "relative velocity dR/dt", "N frame"),
-    **_quat("qA_", "primary"),
-    **_vec("wA_", "", "rad/s", "primary angular velocity", "A body frame"),
-    **_quat("qB_", "secondary"),
-    **_vec("wB_", "", "rad/s", "secondary angular velocity", "B body frame"),
-}
+#: Every output-contract column: unit (SI), description, Rerun series sub-path — all from the one
+#: catalogue (mutual_potential.columns; its ``series`` is the Rerun sub-path).
+COLUMN_INFO: dict[str, ColumnInfo] = {c.name: ColumnInfo(c.unit, c.description, c.series) for c in _catalogue()}
 #: Derived presentation columns the recording session (:mod:`fidelity.record.session`) adds to
 #: every batch, so viewers plot readable quantities without formulas: angles in degrees and energy
 #: changes since the first recorded sample (t = 0), which show the dissipation that the absolute
