@@ -41,6 +41,7 @@ def main(argv=None) -> int:
     ap.add_argument("--order", type=int, default=4)
     args = ap.parse_args(argv)
     from comparisons.studies import StudyOptions, run_study
+    from fidelity.setup import model_info
 
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench_shape_grid_"))
     store = out / "shape-grid" / "sweep" / "points"
@@ -58,7 +59,7 @@ def main(argv=None) -> int:
     cpus = [r.result["cpu_s"] for r in sw.records if r.result and r.result.get("cpu_s") is not None]
     report = {
         "grid": f"{args.grid}x{args.grid}", "points": len(sw.records), "computed": n, "failed": sw.n_failed,
-        "years": args.years, "model": args.model, "order": args.order if args.model == "hifi" else None,
+        "years": args.years, "model": args.model, "order": args.order if model_info(args.model).expansion_orders else None,
         "workers": args.workers, "cpu_count": os.cpu_count(), "platform": platform.platform(),
         "sweep_wall_s": sw.elapsed_s, "total_wall_s_incl_plots": total,
         "points_per_minute": 60.0 * n / sw.elapsed_s if sw.elapsed_s > 0 else None,

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 from fidelity.output import write_json_atomic
+from fidelity.setup import model_info
 
 __all__ = ["write_reports", "markdown"]
 
@@ -83,7 +84,7 @@ def markdown(doc: dict) -> str:
         prim = (f"sphere R_eq = {ap['radius_eq_m']:.3f} m, M = {ap['mass_kg']:.6g} kg (replaces the {ap['replaced_kind']} "
                 f"`{ap['mesh']}`)" if ap else f"{r['primary']['kind']} `{r['primary_shape_source']}`, "
                 f"M = {r['primary']['mass_kg']:.6g} kg")
-        order = f", order {r['order']}" if r["model"] == "hifi" else ""
+        order = f", order {r['order']}" if model_info(r["model"]).expansion_orders else ""
         L.append(f"* `{lab}` ({r['model']}{order}): {r['status']}, {r['n_samples']} samples, "
                  f"{r['wall_time_s']:.1f} s; primary: {prim}.")
     L.append("")

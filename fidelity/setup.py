@@ -32,6 +32,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
+from fidelity.capabilities import check_integrator, model_info
 from fidelity.config import DEFAULT_MESH, BodyConfig, ConfigError, Scenario
 from fidelity.units import DAY_S, DEG, HOUR_S
 
@@ -321,45 +322,10 @@ def primary_epsilon(body, r: float) -> float:
     return 1.5 / r**2 * (C_ - 0.5 * (A_ + B_)) / body.mass
 
 
-def model_info(model_name: str):
-    """The registered model's :class:`~mutual_potential.models.ModelInfo` (without building it);
-    an unknown name is a ConfigError on field ``model``."""
-    from mutual_potential import models
-
-    if model_name not in models.available_models():
-        raise ConfigError("model", f"unknown model '{model_name}' (available: "
-                          f"{', '.join(models.available_models())})")
-    return models.model_info(model_name)
-
-
 def model_uses_primary_figure(model_name: str) -> bool:
     """Whether the model's gravity includes the primary's figure (``ModelInfo.uses_primary_figure``;
     the sphere–ellipsoid model: no, note §A.3)."""
     return model_info(model_name).uses_primary_figure
-
-
-def check_integrator(scenario: Scenario, model_name: str, mdl) -> None:
-    """``[integrator]`` against what the built model declares (``Model.info``, integrate.METHODS):
-    the method is one it supports, a conservative-only method has tides and NPA off, and
-    ``tide_events`` needs a method and a formulation that locate the events. ConfigError otherwise."""
-    from mutual_potential import integrate, models
-
-    it = scenario.integrator
-    try:
-        meth = integrate.check_method(mdl, it.method)
-    except integrate.IntegrationError as exc:
-        users = [n for n in models.available_models() if it.method in models.model_info(n).methods]
-        hint = "" if model_name in users else f" (models with method '{it.method}': {', '.join(users)})"
-        raise ConfigError("integrator.method", f"{exc}{hint}") from None
-    if it.tide_events:
-        info = mdl.info
-        if not (meth.tide_events and mdl.options.get("formulation") in info.event_formulations):
-            where = [f"model '{n}' with options.formulation={f}" for n in models.available_models()
-                     for f in models.model_info(n).event_formulations]
-            raise ConfigError("integrator.tide_events", "tidal-band event location exists only for "
-                              f"method(s) {', '.join(k for k, m in integrate.METHODS.items() if m.tide_events)} "
-                              f"with {'; '.join(where)}; this run uses model {model_name!r} with method "
-                              f"{it.method!r}")
 
 
 def synchronous_rate(G: float, primary, secondary, r: float, include_primary_figure: bool = False) -> float:

@@ -2,6 +2,8 @@
 
 Methods
 -------
+One table, :data:`METHODS` (below); a model lists the ones it supports in ``Model.info.methods``.
+
 "dop853" (default)
     The compiled DOP853 of kernels/dop853.py; the step loop never returns to Python inside a chunk.
     Chunking is exact: the state carries the last step's interpolant, so a run cut into chunks takes
@@ -15,7 +17,7 @@ Methods
     checked at the samples only.
 "lgvi"
     Fixed-step Lie-group variational integrator (kernels/lgvi.py, note §D.10) for **conservative**
-    runs of models that provide ``Model.lgvi_driver`` (the hifi model); refuses tides and NPA. See
+    runs of models that declare it (they set ``Model.lgvi_driver``: the hifi model); refuses tides and NPA. See
     the "method lgvi" section at the end of this module (step choice, sample grid).
 
 Tolerances: ``rtol`` relative; ``atol`` **dimensionless**, the absolute tolerance of component i is

@@ -4,9 +4,12 @@ A model is a pair of numba dispatchers ``rhs(t, y, args, out)`` / ``guard(t, y, 
 argument arrays, the mutual-potential evaluator ``V(Y)`` and the inertias; energies, angular momentum
 and every output column come from the shared kernels (kernels.diagnostics), so a new model (the "hifi"
 one in mutual_potential/hifi.py, the "simple" one in mutual_potential/simple.py) only supplies its
-rhs, guard and potential:
+rhs, guard, potential and what it is (:class:`ModelInfo`: capabilities as fields, available
+without building through :func:`model_info`):
 
-    @register_model("hifi")
+    INFO = ModelInfo(name="hifi", summary=..., uses_primary_figure=True, methods=("dop853", ...))
+
+    @register_model("hifi", INFO)
     def _build_hifi(system, **options) -> Model: ...
 
 The shared tidal and NPA parameter arrays are built by :func:`tide_params` and :func:`npa_params`.

@@ -27,6 +27,7 @@ import math
 import sys
 from pathlib import Path
 
+from ._common import model_geometry
 from .shape_grid import DEFAULT_GRID, TUMBLE_DEG, grid_axes, grid_point, plot_maps
 
 
@@ -72,7 +73,7 @@ def compare(first_dir, second_dir, out_dir, compute_missing: bool = False, worke
     missing = sorted(k for k in second if k not in first)
     if missing and compute_missing:
         r0 = next(iter(second.values()))
-        tmpl = {"years": float(r0["years"]), "model": first_model, "order": None if first_model == "simple" else 4,
+        tmpl = {"years": float(r0["years"]), "model": first_model, "order": model_geometry(first_model, 4)[1],
                 "mesh": None, "overrides": {}, "cadence_s": None}
         _compute_missing(first_dir, missing, tmpl, workers)
         first = _rows(first_dir)
