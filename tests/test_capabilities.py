@@ -90,18 +90,14 @@ def test_undeclared_method_is_refused_before_work(name, method):
     assert ei.value.field == "integrator.method"
 
 
-@pytest.mark.parametrize("name", MODELS)
-def test_conservative_only_methods_refuse_dissipation(name):
-    info = models.model_info(name)
-    if not info.conservative_only_methods:
-        pytest.skip(f"{name} declares no conservative-only method")
+@pytest.mark.parametrize("name,method", [(n, k) for n in MODELS for k in models.model_info(n).conservative_only_methods])
+def test_conservative_only_methods_refuse_dissipation(name, method):
     sc = load_scenario("didymos-stable").with_overrides({"hifi.order": 2})   # tides and NPA on
     setup, m = build_setup(sc, name)
-    for meth in info.conservative_only_methods:
-        with pytest.raises(integrate.IntegrationError, match="conservative"):
-            integrate.check_method(m, meth)
-        with pytest.raises(ConfigError, match="conservative"):
-            build_setup(sc.with_overrides({"integrator.method": meth}), name)
+    with pytest.raises(integrate.IntegrationError, match="conservative"):
+        integrate.check_method(m, method)
+    with pytest.raises(ConfigError, match="conservative"):
+        build_setup(sc.with_overrides({"integrator.method": method}), name)
 
 
 @pytest.mark.parametrize("name", MODELS)
