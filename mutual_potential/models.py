@@ -291,7 +291,7 @@ class Model:
     # common state is integrated with rhs/guard.
     internal: Any = field(default=None, repr=False)
     # --- what the model is (ModelInfo of its registration; set by the registered builder).
-    info: Any = field(default=None, repr=False)
+    info: "ModelInfo | None" = field(default=None, repr=False)
 
     @property
     def sync_sign(self) -> float:
