@@ -29,7 +29,8 @@ __all__ = ["main", "build_parser"]
 
 ENTRY_POINT_GROUP = "fidelity.commands"
 #: In-tree contributors tried in addition to installed entry points (running from a source tree).
-_IN_TREE = (("fidelity.checks.cli", "register"), ("fidelity.reference", "register"))
+_IN_TREE = (("fidelity.checks.cli", "register"), ("fidelity.reference", "register"),
+            ("fidelity.listing", "register"))
 
 
 def add_scenario_options(p, default_length: str = "the scenario's run.years/run.days") -> None:
@@ -47,7 +48,8 @@ def _add_run(sub) -> None:
     p = sub.add_parser("run", help="integrate a scenario and write timeseries.parquet + summary.json",
                        description="Integrate a built-in scenario or a TOML file with a registered model.")
     p.add_argument("scenario", nargs="?", help="built-in name (see 'fidelity scenarios') or path to a .toml file")
-    p.add_argument("--model", default="simple", help="registered model: simple (sphere-ellipsoid) or hifi")
+    p.add_argument("--model", default="simple", help="registered model: simple (sphere-ellipsoid) or hifi "
+                   "(see 'fidelity models')")
     add_scenario_options(p)
     p.add_argument("--out", help="output directory (must not already hold a run)")
     p.add_argument("--resume", metavar="DIR", help="continue the interrupted run stored in DIR")
@@ -218,9 +220,14 @@ def _preflight_run(args):
         raise ConfigError("repair", "--repair works with --resume DIR only")
     if args.resume:
         return None
-    if args.order is not None and args.model != "hifi":
-        raise ConfigError("order", f"--order sets the expansion order of the hifi model; the '{args.model}' "
-                          "model has none (use --model hifi, or drop --order)")
+    from fidelity.setup import model_info
+    from mutual_potential.models import available_models
+
+    if args.order is not None and not model_info(args.model).expansion_orders:
+        have = [n for n in available_models() if model_info(n).expansion_orders]
+        raise ConfigError("order", f"--order sets the expansion order of a model that has one "
+                          f"({', '.join(have)}); the '{args.model}' model has none (use --model "
+                          f"{have[0]}, or drop --order)")
     if args.out is not None:
         preflight.check_output_dir(args.out)
     for flag, path, example in (("mcap", args.mcap, "run.mcap"), ("rrd", args.rrd, "run.rrd")):

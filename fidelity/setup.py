@@ -32,6 +32,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 from scipy.optimize import brentq
 
+from fidelity.capabilities import check_integrator, model_info
 from fidelity.config import DEFAULT_MESH, BodyConfig, ConfigError, Scenario
 from fidelity.units import DAY_S, DEG, HOUR_S
 
@@ -58,6 +59,8 @@ __all__ = [
     "stroboscopic_period",
     "fit_density_stroboscopic",
     "model_uses_primary_figure",
+    "model_info",
+    "check_integrator",
     "build_setup",
     "separation_for_period",
     "delta_v_impact",
@@ -320,8 +323,9 @@ def primary_epsilon(body, r: float) -> float:
 
 
 def model_uses_primary_figure(model_name: str) -> bool:
-    """Whether the model's gravity includes the primary's figure (sphere–ellipsoid: no, note §A.3)."""
-    return model_name != "simple"
+    """Whether the model's gravity includes the primary's figure (``ModelInfo.uses_primary_figure``;
+    the sphere–ellipsoid model: no, note §A.3)."""
+    return model_info(model_name).uses_primary_figure
 
 
 def synchronous_rate(G: float, primary, secondary, r: float, include_primary_figure: bool = False) -> float:
@@ -733,8 +737,7 @@ def _build_model(model: str, system, scenario: Scenario, model_options: dict | N
     """``build_model`` with the scenario's ``[options]``; bad input becomes a ConfigError."""
     from mutual_potential import models
 
-    if model not in models.available_models():
-        raise ConfigError("model", f"unknown model '{model}' (available: {', '.join(models.available_models())})")
+    model_info(model)  # ConfigError on field "model" for an unknown name
     opts = dict(scenario.options)
     if model_options:
         opts.update(model_options)
@@ -826,13 +829,7 @@ def build_setup(scenario: Scenario, model: str = "simple", *, model_options: dic
         rho_a = rho_b = fit.density
     system = build_system(scenario, rho_a, rho_b, model=model)
     mdl = _build_model(model, system, scenario, model_options)
-    if scenario.integrator.method == "lgvi":  # fixed-step variational integrator (mutual_potential.integrate)
-        if getattr(mdl, "lgvi_driver", None) is None:
-            raise ConfigError("integrator.method", f"method 'lgvi' is not available for model '{model}' "
-                              "(only the hifi model has a Lie-group variational integrator)")
-        if system.tides.enabled or system.npa.enabled:
-            raise ConfigError("integrator.method", "method 'lgvi' is for conservative runs only (note §D.10): "
-                              "set dissipation.tides = false and dissipation.npa = false, or use 'dop853'")
+    check_integrator(scenario, model, mdl)
     # The pre-impact equilibrium: with the secondary's pre-impact shape when the impact reshapes it
     # (same mean radius and density: mass conserved), at the separation solved for the period when
     # run.fit_separation (the measured masses and pre-impact period fix it, Kepler + figure terms).

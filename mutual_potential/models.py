@@ -3,15 +3,21 @@
 A model is a pair of numba dispatchers ``rhs(t, y, args, out)`` / ``guard(t, y, args)`` plus its
 argument arrays, the mutual-potential evaluator ``V(Y)`` and the inertias; energies, angular momentum
 and every output column come from the shared kernels (kernels.diagnostics), so a new model (the "hifi"
-one in mutual_potential/hifi.py) only supplies its rhs, guard and potential:
+one in mutual_potential/hifi.py, the "simple" one in mutual_potential/simple.py) only supplies its
+rhs, guard, potential and what it is (:class:`ModelInfo`: capabilities as fields, available
+without building through :func:`model_info`):
 
-    @register_model("hifi")
+    INFO = ModelInfo(name="hifi", summary=..., uses_primary_figure=True, methods=("dop853", ...))
+
+    @register_model("hifi", INFO)
     def _build_hifi(system, **options) -> Model: ...
 
 The shared tidal and NPA parameter arrays are built by :func:`tide_params` and :func:`npa_params`.
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 import importlib
 import math
 from dataclasses import dataclass, field
@@ -23,11 +29,6 @@ from .bodies import Body
 from .kernels import npa as _npa
 from .kernels import tides as _tides
 from .kernels.diagnostics import DIAG_COLUMNS, N_DIAG, diagnostics_kernel, total_energy
-from .kernels import bframe_driver as _bframe_driver
-from .kernels import simple_bframe as _sb
-from .kernels import simple_driver as _simple_driver
-from .kernels.simple_rhs import (N_SYS_PARAMS, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL,
-                                 simple_guard, simple_potential, simple_rhs)
 from .state import N_STATE
 
 
@@ -41,7 +42,6 @@ NPA_RATE_MODELS = ("sharma-relaxation", "prescribed")
 NPA_DIRECTIONS = ("paper", "perpendicular")
 MUQ_RELATIONS = ("paper", "murray-dermott")
 SYNC_X_AXES = ("to-primary", "from-primary")
-SIMPLE_FORMULATIONS = ("secondary-frame", "inertial")
 
 
 def _choice(name, value, allowed):
@@ -283,12 +283,15 @@ class Model:
     chunk_driver: Any = field(default=None, repr=False)
     step_driver: Any = field(default=None, repr=False)
     # --- hifi hook: fixed-step LGVI driver (kernels.lgvi.lgvi_chunk with the model's gravity and guard
-    # bound, arguments (args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end)); None: the model
-    # has no LGVI (integrate.py method "lgvi" refuses it). Set by mutual_potential/hifi.py.
+    # bound, arguments (args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end)); required when
+    # the model's ModelInfo.methods lists "lgvi" (integrate.METHODS["lgvi"].model_field). Set by
+    # mutual_potential/hifi.py.
     lgvi_driver: Any = field(default=None, repr=False)
     # --- optional internal integration form (InternalForm) used by method "dop853"; None: the
     # common state is integrated with rhs/guard.
     internal: Any = field(default=None, repr=False)
+    # --- what the model is (ModelInfo of its registration; set by the registered builder).
+    info: "ModelInfo | None" = field(default=None, repr=False)
 
     @property
     def sync_sign(self) -> float:
@@ -341,17 +344,82 @@ class Model:
         return out
 
 
-_REGISTRY: Dict[str, Callable[..., Model]] = {}
-_LAZY = {"hifi": "mutual_potential.hifi"}
+@dataclass(frozen=True)
+class ModelInfo:
+    """What a registered model is, declared with its registration and available without building it
+    (fidelity.setup needs it before it builds the system: :func:`model_info`).
+
+    name : registry name. summary : one line for the CLI / README listings.
+    uses_primary_figure : whether the model's gravity sees the primary's figure (False: the primary
+        acts as a point mass, the set-up replaces a non-spherical primary by its volume-equivalent
+        sphere and the equilibrium omits the primary's J2 term, note §E.3).
+    methods : the integration methods it supports (keys of mutual_potential.integrate.METHODS; a
+        method's ``conservative_only`` flag says whether it refuses tides and NPA).
+    formulations : values of the model option ``formulation`` (the variables method "dop853"
+        integrates), default first; () = no such option (the common 20-element state only).
+    event_formulations : the formulations whose internal form locates the tidal band's edges
+        (``integrator.tide_events``).
+    expansion_orders : values of the model option ``order`` (degree of the mutual-potential
+        expansion); () = fixed degree 2 (MacCullagh), no such option.
+    """
+
+    name: str
+    summary: str
+    uses_primary_figure: bool
+    methods: tuple
+    formulations: tuple = ()
+    event_formulations: tuple = ()
+    expansion_orders: tuple = ()
+
+    def __post_init__(self):
+        from .integrate import METHODS
+
+        bad = [m for m in self.methods if m not in METHODS]
+        if not self.methods or bad:
+            raise SpecError(f"model {self.name!r}: methods must be a non-empty subset of {tuple(METHODS)}, "
+                            f"got {self.methods!r}")
+        if not set(self.event_formulations) <= set(self.formulations):
+            raise SpecError(f"model {self.name!r}: event_formulations {self.event_formulations!r} are not "
+                            f"among its formulations {self.formulations!r}")
+
+    @property
+    def conservative_only_methods(self) -> tuple:
+        """The supported methods that refuse tides and NPA (e.g. "lgvi")."""
+        from .integrate import METHODS
+
+        return tuple(m for m in self.methods if METHODS[m].conservative_only)
 
 
-def register_model(name: str):
-    """Decorator registering ``builder(system, **options) -> Model`` under ``name``."""
+@dataclass(frozen=True)
+class _Entry:
+    builder: Callable[..., Model]
+    info: ModelInfo
+
+
+_REGISTRY: Dict[str, _Entry] = {}
+# Built-in models live in their own modules, imported on first use (build_model, model_info).
+_LAZY = {"simple": "mutual_potential.simple", "hifi": "mutual_potential.hifi"}
+
+
+def register_model(name: str, info: ModelInfo):
+    """Decorator registering ``builder(system, **options) -> Model`` under ``name`` with its
+    :class:`ModelInfo`. The decorated builder returns its Model with ``info`` attached, and
+    :func:`build_model` checks that the model sets the compiled driver of every method it declares."""
+    if not isinstance(info, ModelInfo) or info.name != name:
+        raise SpecError(f"model {name!r} must be registered with ModelInfo(name={name!r}, ...)")
+
     def deco(fn):
-        if name in _REGISTRY and _REGISTRY[name] is not fn:
+        old = _REGISTRY.get(name)
+        if old is not None and old.builder.__wrapped__ is not fn:
             raise SpecError(f"model {name!r} is already registered")
-        _REGISTRY[name] = fn
-        return fn
+
+        @functools.wraps(fn)
+        def build(system, **options):
+            m = fn(system, **options)
+            return m if m.info is info else dataclasses.replace(m, info=info)
+
+        _REGISTRY[name] = _Entry(build, info)
+        return build
     return deco
 
 
@@ -359,15 +427,32 @@ def available_models() -> tuple:
     return tuple(sorted(set(_REGISTRY) | set(_LAZY)))
 
 
-def build_model(name: str, system: SystemSpec, **options) -> Model:
-    """Build the registered model ``name`` for ``system`` (models in _LAZY are imported on demand)."""
+def _entry(name: str) -> _Entry:
     if name not in _REGISTRY and name in _LAZY:
         importlib.import_module(_LAZY[name])
     if name not in _REGISTRY:
         raise SpecError(f"unknown model {name!r}; available: {available_models()}")
+    return _REGISTRY[name]
+
+
+def model_info(name: str) -> ModelInfo:
+    """The :class:`ModelInfo` of the registered model ``name`` (without building it)."""
+    return _entry(name).info
+
+
+def build_model(name: str, system: SystemSpec, **options) -> Model:
+    """Build the registered model ``name`` for ``system`` (models in _LAZY are imported on demand)."""
+    from .integrate import METHODS
+
+    entry = _entry(name)
     if not isinstance(system, SystemSpec):
         raise SpecError("system must be a SystemSpec")
-    return _REGISTRY[name](system, **options)
+    m = entry.builder(system, **options)
+    for meth in entry.info.methods:
+        fld = METHODS[meth].model_field
+        if fld is not None and getattr(m, fld) is None:
+            raise SpecError(f"model {name!r} declares method {meth!r} but sets no Model.{fld}")
+    return m
 
 
 def _check_sync(options: dict):
@@ -375,79 +460,3 @@ def _check_sync(options: dict):
     sync = opts.pop("sync_x_axis", "to-primary")
     _choice("options.sync_x_axis", sync, SYNC_X_AXES)
     return {"sync_x_axis": sync}, opts
-
-
-@register_model("simple")
-def _build_simple(system: SystemSpec, **options) -> Model:
-    """Sphere–ellipsoid model of Meyer+23 §3 (note §A) in the inertial state form of DESIGN.md.
-
-    Options: sync_x_axis ("to-primary" default | "from-primary"), the synchronous-frame x axis used
-    for the Euler angles (note §E.6, UNVERIFIED convention); formulation ("inertial" default |
-    "secondary-frame"): the variables method "dop853" integrates. "secondary-frame" is the paper's form
-    (kernels/simple_bframe.py: position, velocity and both spins in the secondary's frame, plus its
-    attitude; ~4x cheaper right-hand side), "inertial" the common 20-element state (kernels/simple_rhs.py).
-    Both are the same equations; samples, diagnostics and checkpoints are the common state either way.
-    "inertial" stays the default: with "secondary-frame" the ci check
-    ``convergence.dense_output.proportionality`` measures 3.60 against its a-priori bound of 2
-    (README "Physics choices"), so that form is offered as an option, not the default.
-    """
-    used, rest = _check_sync(options)
-    form = rest.pop("formulation", "inertial")
-    _choice("options.formulation", form, SIMPLE_FORMULATIONS)
-    used["formulation"] = form
-    if rest:
-        raise SpecError(f"unknown option(s) for model 'simple': {sorted(rest)}")
-    A, B = system.primary, system.secondary
-    if A.kind != "sphere":
-        raise SpecError(f"model 'simple' needs a spherical primary, got primary.kind={A.kind!r}")
-    if B.kind not in ("ellipsoid", "sphere"):
-        raise SpecError(f"model 'simple' needs an ellipsoidal (or spherical) secondary, "
-                        f"got secondary.kind={B.kind!r}")
-    sp = np.zeros(N_SYS_PARAMS)
-    sp[SP_MUA] = system.G * A.mass
-    sp[SP_MB] = B.mass
-    sp[SP_MRED] = system.reduced_mass
-    sp[SP_IA:SP_IA + 3] = A.inertia
-    sp[SP_IB:SP_IB + 3] = B.inertia
-    sp[SP_RCOLL] = A.radius_eq + B.max_extent
-    tp = tide_params(system)
-    npp = npa_params(system)
-    args = (sp, tp, npp)
-    internal = None
-    if form == "secondary-frame":
-        if not (A.inertia[0] == A.inertia[1] == A.inertia[2]):
-            raise SpecError("formulation 'secondary-frame' needs an isotropic primary (equal moments), "
-                            f"got {A.inertia!r}")
-        internal = _secondary_frame_form()
-    return Model(name="simple", rhs=simple_rhs, guard=simple_guard, args=args, system=system,
-                 potential_fn=lambda Y: simple_potential(Y, args), tide_p=tp, npa_p=npp,
-                 options=used, chunk_driver=_simple_driver.simple_chunk,
-                 step_driver=_simple_driver.simple_initial_step, internal=internal)
-
-
-def _secondary_frame_form() -> InternalForm:
-    """InternalForm of kernels/simple_bframe.py. The primary's attitude QA is constant in the simple
-    model; from_internal takes it from the reference common state ``y_ref`` (the state the run
-    started from, carried in IntegratorState.y), so it is reproduced bit for bit."""
-
-    def to_internal(y):
-        y = np.ascontiguousarray(y, dtype=np.float64)
-        z = np.empty(_sb.N_INTERNAL)
-        _sb.to_bframe(y, z)
-        return z
-
-    def from_internal(Z, y_ref):
-        Z = np.ascontiguousarray(np.atleast_2d(Z), dtype=np.float64)
-        Y = np.empty((Z.shape[0], N_STATE))
-        _sb.from_bframe(Z, np.ascontiguousarray(np.asarray(y_ref, dtype=np.float64)[6:10]), Y)
-        return Y
-
-    def scale(sc):
-        out = np.empty(_sb.N_INTERNAL)
-        _sb.bframe_scale(np.ascontiguousarray(sc, dtype=np.float64), out)
-        return out
-
-    return InternalForm(name="secondary-frame", n=_sb.N_INTERNAL, rhs=_sb.bframe_rhs,
-                        guard=_sb.bframe_guard, chunk_driver=_bframe_driver.bframe_chunk,
-                        step_driver=_bframe_driver.bframe_initial_step, to_internal=to_internal,
-                        from_internal=from_internal, scale=scale)

@@ -39,8 +39,9 @@ import numpy as np
 from fidelity.config import ConfigError
 from fidelity.units import YEAR_S
 
-from ._common import (StudyOptions, WindowStats, default_mesh, finish_study, fmt, model_text, overrides_text,
-                      pyplot, run_points, save_figure, stream_run, study_scenario, write_json)
+from ._common import (StudyOptions, WindowStats, default_mesh, finish_study, fmt, model_geometry, model_label,
+                      model_text, overrides_text, pyplot, run_points, save_figure, stream_run, study_scenario,
+                      write_json)
 
 NAME = "shape-grid"
 DEFAULT_YEARS = 5.0
@@ -169,9 +170,10 @@ def warm_up(point: dict) -> None:
 
 def make_points(opts: StudyOptions, n: int, years: float, ab_range=AB_RANGE, bc_range=BC_RANGE) -> list[dict]:
     ab, bc = grid_axes(n, ab_range, bc_range)
-    mesh = default_mesh() if opts.model == "hifi" else None
+    figure, order = model_geometry(opts.model, opts.order)
+    mesh = default_mesh() if figure else None
     return [{"a_over_b": float(x), "b_over_c": float(y), "years": float(years), "model": opts.model,
-             "order": int(opts.order) if opts.model == "hifi" else None, "mesh": mesh,
+             "order": order, "mesh": mesh,
              "overrides": dict(opts.overrides), "cadence_s": opts.cadence_s}
             for y in bc for x in ab]
 
@@ -284,7 +286,7 @@ def run(opts: StudyOptions) -> dict:
                                 for r in rows])
     pq.write_table(tbl, d / "shape_grid.parquet")
     files.append(d / "shape_grid.parquet")
-    suffix = f"\n{opts.model}{' order ' + str(opts.order) if opts.model == 'hifi' else ''}, {years:g} yr, {n}x{n}"
+    suffix = f"\n{model_label(opts)}, {years:g} yr, {n}x{n}"
     files += plot_maps(rows, ab, bc, d, suffix)
     done = [r for r in rows if r["status"] == "done"]
     wall = [r["duration_s"] for r in done if r.get("duration_s") is not None]
