@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
@@ -24,6 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from fidelity.io_util import temporary_sibling
 from mutual_potential.columns import catalogue as _catalogue
 
 __all__ = [
@@ -92,23 +92,9 @@ def concat_tables(tables) -> dict[str, np.ndarray]:
     return {c: np.concatenate([tb[c] for tb in tables]) for c in COLUMNS}
 
 
-def _umask() -> int:
-    """The process umask (read by setting and restoring it; there is no read-only call)."""
-    m = os.umask(0o022)
-    os.umask(m)
-    return m
-
-
-def _tmp_name(path: Path) -> Path:
-    """A fresh temporary file next to ``path``, with the permissions a plain ``open`` would give
-    (0666 & ~umask: group-readable on a shared cluster with umask 002/022), not mkstemp's 0600."""
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        if hasattr(os, "fchmod"):
-            os.fchmod(fd, 0o666 & ~_umask())
-    finally:
-        os.close(fd)
-    return Path(name)
+#: A fresh temporary file next to the target, with plain-open permissions (the one implementation,
+#: fidelity.io_util.temporary_sibling).
+_tmp_name = temporary_sibling
 
 
 #: Parquet writer options: float columns BYTE_STREAM_SPLIT-encoded (a standard Parquet encoding that
