@@ -5,50 +5,57 @@ simple and the high-fidelity model cannot drift apart in their dissipation or ri
 
 State (mutual_potential/state.py): ``R``, ``V`` in N; ``QA``, ``WA`` (A body); ``QB``, ``WB`` (B body).
 
-* relative motion: ``dR/dt = V``, ``dV/dt = F_N / m + gamma_orb`` with ``F_N`` the gravitational force
-  on B [N] (N components), ``m`` the reduced mass [kg] and ``gamma_orb`` the tidal orbit acceleration
-  (kernels.tides, note §B.4; it keeps the total angular momentum exact);
+* relative motion: ``dR/dt = V``, ``dV/dt = F_N / m + a_eff`` with ``F_N`` the gravitational force
+  on B [N] (N components), ``m`` the reduced mass [kg] and ``a_eff`` the effects' orbit acceleration
+  (the tidal gamma_orb, kernels.tides, note §B.4, which keeps the total angular momentum exact);
 * primary: ``I_A dWA/dt = -WA x I_A WA + M_A + R(QA)^T Gamma_A`` (A body components);
-* secondary: ``I_B dWB/dt = -WB x I_B WB + M_B + R(QB)^T Gamma_B + Gamma_NPA`` (B body components;
-  Gamma_NPA from kernels.npa, note §C.4);
+* secondary: ``I_B dWB/dt = -WB x I_B WB + M_B + R(QB)^T Gamma_B + Gamma_b`` (B body components;
+  Gamma_b the effects' body-frame torques, e.g. NPA from kernels.npa, note §C.4);
 * attitudes: ``q' = 1/2 q (x) (0, w)`` for both bodies (quaternions normalised by the caller).
 
-Tidal torques ``Gamma_A``, ``Gamma_B`` come from the shared tidal kernel in N components (note §B.2).
+``Gamma_A``, ``Gamma_B``, ``Gamma_b`` and ``a_eff`` are the sums over every registered effect
+(kernels/effect_chain.py: one packed parameter array ``ep``, one tuple of kernels ``chain``), summed
+in the inertial frame and rotated once, so adding an effect changes nothing here.
 """
 import math
 
 from numba import njit
 
+from .effect_chain import effects_sum
 from .frames import cross_s, dcm_from_quat_s, mtv_s, mv_s, quat_deriv_s
-from .npa import npa_torque_s
 from .rigid import euler_s
-from .tides import tidal_s
 
 
 @njit(cache=True, inline="always")
-def assemble_rhs_s(y, aw, ax, ay, az, bw, bx, by, bz, RA, RB,
-                   fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz,
-                   m, IA1, IA2, IA3, IB1, IB2, IB3, tp, npp, out):
+def assemble_rhs_s(y, qa, qb, RA, RB, F, MA, MB, m, IA, IB, ep, chain, out):
     """Write dy/dt (20,) into ``out``.
 
-    y: state (20,); (aw..az), (bw..bz): the *normalised* quaternions of A and B; RA, RB: their
-    body -> N DCMs as row-major 9-tuples; (fx, fy, fz): gravitational force on B [N], N components;
-    (MAx..): gravitational torque on A [N m], A body components; (MBx..): on B [N m], B body
-    components; m: reduced mass [kg]; IA*, IB*: principal moments [kg m^2]; tp: tidal parameters
-    (kernels.tides); npp: NPA parameters (kernels.npa).
+    y: state (20,); qa, qb: the *normalised* quaternions (w, x, y, z) of A and B; RA, RB: their
+    body -> N DCMs as row-major 9-tuples; F = (fx, fy, fz): gravitational force on B [N], N
+    components; MA: gravitational torque on A [N m], A body components; MB: on B [N m], B body
+    components; m: reduced mass [kg]; IA, IB: principal moments (3-tuples) [kg m^2]; ep: the packed
+    effect parameters and chain: the tuple of effect kernels (kernels/effect_chain.py), evaluated
+    with C = N.
     """
+    aw, ax, ay, az = qa
+    bw, bx, by, bz = qb
+    fx, fy, fz = F
+    MAx, MAy, MAz = MA
+    MBx, MBy, MBz = MB
+    IA1, IA2, IA3 = IA
+    IB1, IB2, IB3 = IB
     rx, ry, rz = y[0], y[1], y[2]
     vx, vy, vz = y[3], y[4], y[5]
     wax, way, waz = y[10], y[11], y[12]
     wbx, wby, wbz = y[17], y[18], y[19]
-    # tides: shared kernel, inertial components of every vector (note §B.2)
+    # every registered effect, inertial components of every vector (C = N; note §B.2)
     waNx, waNy, waNz = mv_s(RA, wax, way, waz)
     wbNx, wbNy, wbNz = mv_s(RB, wbx, wby, wbz)
-    GAx, GAy, GAz, GBx, GBy, GBz, tgx, tgy, tgz, _ = tidal_s(
-        rx, ry, rz, vx, vy, vz, waNx, waNy, waNz, wbNx, wbNy, wbNz, tp)
+    GAx, GAy, GAz, GBx, GBy, GBz, Nx, Ny, Nz, tgx, tgy, tgz, _ = effects_sum(
+        chain, ep, rx, ry, rz, vx, vy, vz, waNx, waNy, waNz, wbNx, wbNy, wbNz, wbx, wby, wbz, RB,
+        IB1, IB2, IB3, m)
     GAbx, GAby, GAbz = mtv_s(RA, GAx, GAy, GAz)
     GBbx, GBby, GBbz = mtv_s(RB, GBx, GBy, GBz)
-    Nx, Ny, Nz = npa_torque_s(wbx, wby, wbz, IB1, IB2, IB3, npp)
     out[0] = vx
     out[1] = vy
     out[2] = vz
@@ -56,49 +63,58 @@ def assemble_rhs_s(y, aw, ax, ay, az, bw, bx, by, bz, RA, RB,
     out[3] = fx * im + tgx
     out[4] = fy * im + tgy
     out[5] = fz * im + tgz
-    qa = quat_deriv_s(aw, ax, ay, az, wax, way, waz)
-    out[6] = qa[0]
-    out[7] = qa[1]
-    out[8] = qa[2]
-    out[9] = qa[3]
+    qad = quat_deriv_s(aw, ax, ay, az, wax, way, waz)
+    out[6] = qad[0]
+    out[7] = qad[1]
+    out[8] = qad[2]
+    out[9] = qad[3]
     da = euler_s(IA1, IA2, IA3, wax, way, waz, MAx + GAbx, MAy + GAby, MAz + GAbz)
     out[10] = da[0]
     out[11] = da[1]
     out[12] = da[2]
-    qb = quat_deriv_s(bw, bx, by, bz, wbx, wby, wbz)
-    out[13] = qb[0]
-    out[14] = qb[1]
-    out[15] = qb[2]
-    out[16] = qb[3]
+    qbd = quat_deriv_s(bw, bx, by, bz, wbx, wby, wbz)
+    out[13] = qbd[0]
+    out[14] = qbd[1]
+    out[15] = qbd[2]
+    out[16] = qbd[3]
     db = euler_s(IB1, IB2, IB3, wbx, wby, wbz, MBx + GBbx + Nx, MBy + GBby + Ny, MBz + GBbz + Nz)
     out[17] = db[0]
     out[18] = db[1]
     out[19] = db[2]
 
 
+_IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+
+
 @njit(cache=True, inline="always")
-def assemble_bframe_rhs_s(z, fx, fy, fz, MBx, MBy, MBz, m, IA, IB1, IB2, IB3, tp, npp, out):
+def assemble_bframe_rhs_s(z, F, MB, m, IA, IB, ep, chain, out):
     """dz/dt (16,) of the secondary-frame form of a model with an isotropic primary into ``out``.
 
     Secondary-frame state (kernels/simple_bframe.py; the paper's formulation, Meyer+23 §3.4, plus the
     secondary's attitude): ``z = (r, v, wA, wB, qB)`` with ``r`` = R and ``v`` = V (the *inertial*
     relative position and velocity) in B components, ``wA`` the primary's spin in **N** components,
     ``wB`` the secondary's spin (B components) and ``qB`` its attitude (B -> N).
-    (fx, fy, fz): gravitational force on B [N], B components; (MBx..): gravitational torque on B
+    F = (fx, fy, fz): gravitational force on B [N], B components; MB: gravitational torque on B
     [N m], B components; m: reduced mass [kg]; IA: the primary's (isotropic) moment [kg m^2];
-    IB*: principal moments of B [kg m^2]; tp, npp: the shared tidal / NPA parameter arrays.
+    IB: principal moments of B (3-tuple) [kg m^2]; ep, chain: the packed effect parameters and the
+    effect kernels (kernels/effect_chain.py), evaluated with C = B.
 
     With the frame B rotating at wB, the inertial derivative of a vector x seen in B components is
     ``dx/dt|_B = dx/dt|_N - wB x x``. Hence (the same physics as :func:`assemble_rhs_s`):
 
-    * ``dr/dt = v - wB x r``; ``dv/dt = F/m + gamma_orb - wB x v``;
+    * ``dr/dt = v - wB x r``; ``dv/dt = F/m + a_eff - wB x v`` (a_eff: the effects' orbit
+      acceleration, e.g. the tidal gamma_orb);
     * ``dwA/dt = R(qB) Gamma_A / IA`` (isotropic primary: I_A dw/dt = Gamma_A in an inertial frame; a
       sphere feels no gravitational torque);
-    * Euler's equations for wB with ``M_B + Gamma_B + Gamma_NPA``; ``qB' = 1/2 qB (x) (0, wB)``.
+    * Euler's equations for wB with ``M_B + Gamma_B + Gamma_b`` (Gamma_b: body-frame effect torques
+      such as NPA); ``qB' = 1/2 qB (x) (0, wB)``.
 
-    The tidal kernel is frame-covariant (note §B.2): it is called with every vector in B components
-    (``wA`` rotated into B with the normalised qB) and returns the torques and gamma_orb in B.
+    The effects are called with every vector in B components (``wA`` rotated into B with the
+    normalised qB; frame-covariant kernels, note §B.2) and return torques and accelerations in B.
     """
+    fx, fy, fz = F
+    MBx, MBy, MBz = MB
+    IB1, IB2, IB3 = IB
     rx, ry, rz = z[0], z[1], z[2]
     vx, vy, vz = z[3], z[4], z[5]
     wbx, wby, wbz = z[9], z[10], z[11]
@@ -106,9 +122,9 @@ def assemble_bframe_rhs_s(z, fx, fy, fz, MBx, MBy, MBz, m, IA, IB1, IB2, IB3, tp
     nb = 1.0 / math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
     RB = dcm_from_quat_s(bw * nb, bx * nb, by * nb, bz * nb)
     wax, way, waz = mtv_s(RB, z[6], z[7], z[8])
-    GAx, GAy, GAz, GBx, GBy, GBz, tgx, tgy, tgz, _ = tidal_s(
-        rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, tp)
-    Nx, Ny, Nz = npa_torque_s(wbx, wby, wbz, IB1, IB2, IB3, npp)
+    GAx, GAy, GAz, GBx, GBy, GBz, Nx, Ny, Nz, tgx, tgy, tgz, _ = effects_sum(
+        chain, ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbx, wby, wbz, _IDENTITY,
+        IB1, IB2, IB3, m)
     cx, cy, cz = cross_s(wbx, wby, wbz, rx, ry, rz)
     out[0] = vx - cx
     out[1] = vy - cy

@@ -7,15 +7,16 @@ State (DESIGN.md, mutual_potential/state.py): ``R``, ``V`` in N; ``QA``, ``WA`` 
 1. :func:`hifi_frames` — normalise both quaternions, ``R_NA = R(QA)``, ``R_NB = R(QB)`` (body -> N),
    ``C = R_NA^T R_NB`` (B -> A components) and ``R_A = R_NA^T R`` (separation in A components);
 2. the mutual gravity in A components, ``V, dV/dR_A, M_B, M_A`` (note §D.6–D.8): by default from the
-   body-specific tables of kernels.mutual_fused (:func:`hifi_frames_ws` / :func:`hifi_assemble_ws`
+   body-specific tables of kernels.mutual_fused (:func:`hifi_frames_ws` / :func:`hifi_assemble_ws_with`
    pass frames and outputs through its flat work array), or, with the general table,
    ``T_B' = rotate(T_B, C)`` (polyhedra.integrals, note §D.4) and kernels.mutual;
-3. :func:`hifi_assemble` — everything else, through the shared equations of motion (kernels.eom):
+3. :func:`hifi_assemble_with` — everything else, through the shared equations of motion (kernels.eom):
 
-   * force on B in N: ``F_N = -R_NA dV/dR_A``; ``dV/dt = F_N / m + gamma_orb`` (m = reduced mass;
-     ``gamma_orb`` tidal orbit acceleration, kernels.tides, note §B.4);
+   * force on B in N: ``F_N = -R_NA dV/dR_A``; ``dV/dt = F_N / m + a_eff`` (m = reduced mass;
+     ``a_eff`` the effects' orbit acceleration, e.g. the tidal gamma_orb, kernels.tides, note §B.4);
    * torque on A in A: ``M_A + R_NA^T Gamma_A``; torque on B in B: ``C^T M_B + R_NB^T Gamma_B +
-     Gamma_NPA`` (tidal torques from the shared kernel in N components, NPA from kernels.npa in B);
+     Gamma_b`` (every registered effect through kernels/effect_chain.py: tidal torques in N
+     components, NPA from kernels.npa in B);
    * Euler's equations with the principal inertias (kernels.rigid), ``q' = 1/2 q (x) (0, w)``.
 
 Step 2 lives outside ``kernels/`` (mutual_potential/hifi.py composes the three steps) because the
@@ -129,34 +130,38 @@ def gravity_state_frames(y, dVdR_A, MB_A, MA_A, F_N, MA_body, MB_body):
     MB_body[2] = o[8]
 
 
-@njit(cache=True)
-def hifi_assemble(y, dVdR_A, MB_A, MA_A, sp, tp, npp, out):
-    """dy/dt (20,) into ``out`` from the state ``y`` and the gravity outputs in A components
-    (``dV/dR_A`` [N], ``M_B``, ``M_A`` [N m]; kernels.mutual conventions): the gravity is converted to
-    the state's frames and handed to the shared equations of motion (kernels.eom), which add the
-    tidal (``tp``, N components) and NPA (``npp``, B components) terms. See the module docstring."""
-    aw, ax, ay, az, bw, bx, by, bz = _unit_quats(y)
-    RA = dcm_from_quat_s(aw, ax, ay, az)
-    RB = dcm_from_quat_s(bw, bx, by, bz)
-    fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz = gravity_state_frames_s(RA, RB, dVdR_A, MB_A, MA_A)
-    assemble_rhs_s(y, aw, ax, ay, az, bw, bx, by, bz, RA, RB, fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz,
-                   sp[HP_MRED], sp[HP_IA], sp[HP_IA + 1], sp[HP_IA + 2],
-                   sp[HP_IB], sp[HP_IB + 1], sp[HP_IB + 2], tp, npp, out)
+@njit(cache=True, inline="always")
+def _to_eom(chain, y, q, RA, RB, g, sp, ep, out):
+    """Hand the state-frame gravity ``g`` (the 9-tuple of :func:`gravity_state_frames_s`) and the unit
+    quaternions ``q`` (8-tuple, A then B) to kernels.eom.assemble_rhs_s."""
+    assemble_rhs_s(y, (q[0], q[1], q[2], q[3]), (q[4], q[5], q[6], q[7]), RA, RB, (g[0], g[1], g[2]),
+                   (g[3], g[4], g[5]), (g[6], g[7], g[8]), sp[HP_MRED],
+                   (sp[HP_IA], sp[HP_IA + 1], sp[HP_IA + 2]), (sp[HP_IB], sp[HP_IB + 1], sp[HP_IB + 2]),
+                   ep, chain, out)
 
 
 @njit(cache=True, inline="always")
-def hifi_assemble_ws(y, ws, sp, tp, npp, out):
-    """:func:`hifi_assemble` with the gravity outputs read from the flat array ``ws`` of
+def hifi_assemble_with(chain, y, dVdR_A, MB_A, MA_A, sp, ep, out):
+    """dy/dt (20,) into ``out`` from the state ``y`` and the gravity outputs in A components
+    (``dV/dR_A`` [N], ``M_B``, ``M_A`` [N m]; kernels.mutual conventions): the gravity is converted to
+    the state's frames and handed to the shared equations of motion (kernels.eom), which add every
+    effect of ``chain`` (packed parameters ``ep``; kernels/effect_chain.py). See the module docstring."""
+    q = _unit_quats(y)
+    RA = dcm_from_quat_s(q[0], q[1], q[2], q[3])
+    RB = dcm_from_quat_s(q[4], q[5], q[6], q[7])
+    _to_eom(chain, y, q, RA, RB, gravity_state_frames_s(RA, RB, dVdR_A, MB_A, MA_A), sp, ep, out)
+
+
+@njit(cache=True, inline="always")
+def hifi_assemble_ws_with(chain, y, ws, sp, ep, out):
+    """:func:`hifi_assemble_with` with the gravity outputs read from the flat array ``ws`` of
     kernels.mutual_fused (``W_DVDR``, ``W_MB``, ``W_MA``)."""
-    aw, ax, ay, az, bw, bx, by, bz = _unit_quats(y)
-    RA = dcm_from_quat_s(aw, ax, ay, az)
-    RB = dcm_from_quat_s(bw, bx, by, bz)
-    fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz = _state_frames_s(
-        RA, RB, ws[W_DVDR], ws[W_DVDR + 1], ws[W_DVDR + 2], ws[W_MB], ws[W_MB + 1], ws[W_MB + 2],
-        ws[W_MA], ws[W_MA + 1], ws[W_MA + 2])
-    assemble_rhs_s(y, aw, ax, ay, az, bw, bx, by, bz, RA, RB, fx, fy, fz, MAx, MAy, MAz, MBx, MBy, MBz,
-                   sp[HP_MRED], sp[HP_IA], sp[HP_IA + 1], sp[HP_IA + 2],
-                   sp[HP_IB], sp[HP_IB + 1], sp[HP_IB + 2], tp, npp, out)
+    q = _unit_quats(y)
+    RA = dcm_from_quat_s(q[0], q[1], q[2], q[3])
+    RB = dcm_from_quat_s(q[4], q[5], q[6], q[7])
+    g = _state_frames_s(RA, RB, ws[W_DVDR], ws[W_DVDR + 1], ws[W_DVDR + 2], ws[W_MB], ws[W_MB + 1],
+                        ws[W_MB + 2], ws[W_MA], ws[W_MA + 1], ws[W_MA + 2])
+    _to_eom(chain, y, q, RA, RB, g, sp, ep, out)
 
 
 @njit(cache=True)

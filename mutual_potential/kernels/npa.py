@@ -45,12 +45,13 @@ DIR_PERPENDICULAR = 1
 
 
 @njit(cache=True, inline="always")
-def npa_rate_s(wx, wy, wz, A, B, C, p):
-    """Edot [W] (<= 0) of the chosen rate model for body rate w [rad/s] and moments (A, B, C)."""
-    if p[NP_ON] == 0.0:
+def npa_rate_at(wx, wy, wz, A, B, C, p, o):
+    """Edot [W] (<= 0) of the chosen rate model for body rate w [rad/s] and moments (A, B, C);
+    parameters at ``p[o:o + N_NPA_PARAMS]``."""
+    if p[o + NP_ON] == 0.0:
         return 0.0
-    if int(p[NP_RATE]) == RATE_PRESCRIBED:
-        return p[NP_EDOT]
+    if int(p[o + NP_RATE]) == RATE_PRESCRIBED:
+        return p[o + NP_EDOT]
     Hx, Hy, Hz = A * wx, B * wy, C * wz
     L2 = Hx * Hx + Hy * Hy + Hz * Hz
     T = 0.5 * (Hx * wx + Hy * wy + Hz * wz)
@@ -58,36 +59,60 @@ def npa_rate_s(wx, wy, wz, A, B, C, p):
     if exc <= 0.0:
         return 0.0
     om = math.sqrt(wx * wx + wy * wy + wz * wz)
-    return -exc * p[NP_COEF] * om * om * om
+    return -exc * p[o + NP_COEF] * om * om * om
+
+
+@njit(cache=True, inline="always")
+def npa_rate_s(wx, wy, wz, A, B, C, p):
+    """:func:`npa_rate_at` with the parameters at the start of ``p``."""
+    return npa_rate_at(wx, wy, wz, A, B, C, p, 0)
+
+
+@njit(cache=True, inline="always")
+def npa_torque_power_at(wx, wy, wz, A, B, C, p, o):
+    """Effective NPA torque (Gx, Gy, Gz) [N m] in B components (module docstring) and its power
+    w . Gamma [W]: Edot wherever the torque is applied, 0 where it vanishes (principal-axis
+    rotation, H || z, L = 0). Parameters at ``p[o:o + N_NPA_PARAMS]``."""
+    edot = npa_rate_at(wx, wy, wz, A, B, C, p, o)
+    if edot == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    Hx, Hy, Hz = A * wx, B * wy, C * wz
+    L2 = Hx * Hx + Hy * Hy + Hz * Hz
+    if L2 == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    wH = (wx * Hx + wy * Hy + wz * Hz) / L2
+    px, py, pz = wx - wH * Hx, wy - wH * Hy, wz - wH * Hz        # w_perp (normal to H)
+    np2 = px * px + py * py + pz * pz
+    if np2 == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    if int(p[o + NP_DIR]) == DIR_PAPER:
+        Hp2 = Hx * Hx + Hy * Hy
+        if Hp2 == 0.0:
+            return 0.0, 0.0, 0.0, 0.0
+        gn = math.sqrt(Hp2 * L2)                                   # |H x (H x z)| = |H_perp_z| L
+        gx, gy, gz = Hz * Hx / gn, Hz * Hy / gn, -Hp2 / gn         # unit(Hz H - L^2 z)
+        s = wx * gx + wy * gy + wz * gz
+        if abs(s) * p[o + NP_SWITCH] >= math.sqrt(np2):
+            f = edot / s
+            return f * gx, f * gy, f * gz, edot
+    f = edot / np2
+    return f * px, f * py, f * pz, edot
 
 
 @njit(cache=True, inline="always")
 def npa_torque_s(wx, wy, wz, A, B, C, p):
     """Effective NPA torque (Gx, Gy, Gz) [N m] in B components (module docstring)."""
-    edot = npa_rate_s(wx, wy, wz, A, B, C, p)
-    if edot == 0.0:
-        return 0.0, 0.0, 0.0
-    Hx, Hy, Hz = A * wx, B * wy, C * wz
-    L2 = Hx * Hx + Hy * Hy + Hz * Hz
-    if L2 == 0.0:
-        return 0.0, 0.0, 0.0
-    wH = (wx * Hx + wy * Hy + wz * Hz) / L2
-    px, py, pz = wx - wH * Hx, wy - wH * Hy, wz - wH * Hz        # w_perp (normal to H)
-    np2 = px * px + py * py + pz * pz
-    if np2 == 0.0:
-        return 0.0, 0.0, 0.0
-    if int(p[NP_DIR]) == DIR_PAPER:
-        Hp2 = Hx * Hx + Hy * Hy
-        if Hp2 == 0.0:
-            return 0.0, 0.0, 0.0
-        gn = math.sqrt(Hp2 * L2)                                   # |H x (H x z)| = |H_perp_z| L
-        gx, gy, gz = Hz * Hx / gn, Hz * Hy / gn, -Hp2 / gn         # unit(Hz H - L^2 z)
-        s = wx * gx + wy * gy + wz * gz
-        if abs(s) * p[NP_SWITCH] >= math.sqrt(np2):
-            f = edot / s
-            return f * gx, f * gy, f * gz
-    f = edot / np2
-    return f * px, f * py, f * pz
+    gx, gy, gz, _ = npa_torque_power_at(wx, wy, wz, A, B, C, p, 0)
+    return gx, gy, gz
+
+
+@njit(cache=True, inline="always")
+def npa_effect(ep, o, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
+               IB1, IB2, IB3, m):
+    """NPA damping as an effect (kernels/effect_chain.py protocol): a torque on B in B body components
+    from the body rate (wbbx, wbby, wbbz) and the principal moments IB*; power = w . Gamma [W]."""
+    gx, gy, gz, P = npa_torque_power_at(wbbx, wbby, wbbz, IB1, IB2, IB3, ep, o)
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, gx, gy, gz, 0.0, 0.0, 0.0, P
 
 
 @njit(cache=True)

@@ -32,15 +32,17 @@ primary, kernels/simple_rhs.py) so ``WA = R(QA)^T wA``.
 
 The right-hand side hands MacCullagh's gravity (kernels.maccullagh at ``d = -r``: ``g = dV/dd`` is the
 force on B in B components, ``M_B = d x g``) to eom.assemble_bframe_rhs_s, which adds the shared tidal
-and NPA kernels (kernels.tides, kernels.npa) and the rigid-body terms.
+and NPA kernels (kernels.tides, kernels.npa: every registered effect, kernels/effect_chain.py) and
+the rigid-body terms.
 
-``args = (sys_p, tide_p, npa_p)``, the same arrays as kernels/simple_rhs.py.
+``args = (sys_p, effect_p)``, the same arrays as kernels/simple_rhs.py.
 """
 import math
 
 import numpy as np
 from numba import njit
 
+from . import effect_chain as _ec
 from .eom import assemble_bframe_rhs_s
 from .frames import dcm_from_quat_s, mtv_s, mv_s
 from . import dop853 as _dop
@@ -51,15 +53,22 @@ from .simple_rhs import GUARD_COLLISION, GUARD_NONFINITE, GUARD_OK, SP_IA, SP_IB
 N_INTERNAL = 16
 
 
-@njit(cache=True)
-def bframe_rhs(t, z, args, out):
-    """dz/dt (16,) of the secondary-frame form into out. t [s] (unused: autonomous)."""
+@njit(cache=True, inline="always")
+def bframe_rhs_with(chain, t, z, args, out):
+    """dz/dt (16,) of the secondary-frame form into out with the effect kernels ``chain``
+    (kernels/effect_chain.py). t [s] (unused: autonomous)."""
     sp = args[0]
     rx, ry, rz = z[0], z[1], z[2]
     _, gx, gy, gz, Mx, My, Mz = maccullagh_s(-rx, -ry, -rz, sp[SP_MUA], sp[SP_MB],
                                              sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2])
-    assemble_bframe_rhs_s(z, gx, gy, gz, Mx, My, Mz, sp[SP_MRED], sp[SP_IA],
-                          sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2], args[1], args[2], out)
+    assemble_bframe_rhs_s(z, (gx, gy, gz), (Mx, My, Mz), sp[SP_MRED], sp[SP_IA],
+                          (sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2]), args[1], chain, out)
+
+
+@njit(cache=True)
+def bframe_rhs(t, z, args, out):
+    """dz/dt (16,) of the secondary-frame form with the built-in effects (cached)."""
+    bframe_rhs_with(_ec.BUILTIN_KERNELS, t, z, args, out)
 
 
 @njit(cache=True)
@@ -135,30 +144,31 @@ def _perp_and_band(z, wx, wy, wz, K, tau, Iz):
 
 
 @njit(cache=True)
-def _band_gap(z, body, tp):
+def _band_gap(z, body, ep):
     """|phidot_perp|^2 - delta^2 [rad^2 s^-2] of body 0 (A) or 1 (B) at state z (< 0: inside the band)."""
+    o = _td.TIDE_BLOCK
     if body == 1:
         wx, wy, wz = z[9], z[10], z[11]
-        K, tau, Iz = tp[_td.TP_K_B], tp[_td.TP_TAU_B], tp[_td.TP_IZ_B]
+        K, tau, Iz = ep[o + _td.TP_K_B], ep[o + _td.TP_TAU_B], ep[o + _td.TP_IZ_B]
     else:
         wx, wy, wz = _wa_in_b(z)
-        K, tau, Iz = tp[_td.TP_K_A], tp[_td.TP_TAU_A], tp[_td.TP_IZ_A]
+        K, tau, Iz = ep[o + _td.TP_K_A], ep[o + _td.TP_TAU_A], ep[o + _td.TP_IZ_A]
     px, py, pz, d = _perp_and_band(z, wx, wy, wz, K, tau, Iz)
-    if int(tp[_td.TP_BAND]) == _td.BAND_NONE:
+    if int(ep[o + _td.TP_BAND]) == _td.BAND_NONE:
         d = 0.0
     return px * px + py * py + pz * pz - d * d, px, py, pz
 
 
 @njit(cache=True)
-def _root(body, tp, sign, a, b, fb, h, z0, f0, z1, f1, work):
+def _root(body, ep, sign, a, b, fb, h, z0, f0, z1, f1, work):
     """Fraction in (a, b] where sign * band_gap changes from > 0 (at a) to <= 0 (at b, value fb) on
     the trial's Hermite interpolant (Illinois regula falsi); returns the end *past* the root, so
     the cut step ends just beyond the band edge."""
     if a == 0.0:
-        fa = sign * _band_gap(z0, body, tp)[0]
+        fa = sign * _band_gap(z0, body, ep)[0]
     else:
         _dop.hermite(a, h, z0, f0, z1, f1, work)
-        fa = sign * _band_gap(work, body, tp)[0]
+        fa = sign * _band_gap(work, body, ep)[0]
     side = 0
     for _ in range(80):
         if b - a <= 1e-12 * b:
@@ -167,7 +177,7 @@ def _root(body, tp, sign, a, b, fb, h, z0, f0, z1, f1, work):
         if not (a < c < b):
             c = 0.5 * (a + b)
         _dop.hermite(c, h, z0, f0, z1, f1, work)
-        fc = sign * _band_gap(work, body, tp)[0]
+        fc = sign * _band_gap(work, body, ep)[0]
         if fc > 0.0:
             a, fa = c, fc
             if side == 1:
@@ -182,17 +192,17 @@ def _root(body, tp, sign, a, b, fb, h, z0, f0, z1, f1, work):
 
 
 @njit(cache=True)
-def _body_theta(body, tp, h, z0, f0, z1, f1, work):
+def _body_theta(body, ep, h, z0, f0, z1, f1, work):
     """First band edge of one body's tide inside the trial step, as a fraction (>= 1: none)."""
-    g0, p0x, p0y, p0z = _band_gap(z0, body, tp)
-    g1, p1x, p1y, p1z = _band_gap(z1, body, tp)
+    g0, p0x, p0y, p0z = _band_gap(z0, body, ep)
+    g1, p1x, p1y, p1z = _band_gap(z1, body, ep)
     if g0 <= 0.0:
         # inside the band (just past its entry): the exit
         if g1 <= 0.0:
             return 1.0
-        return _root(body, tp, -1.0, 0.0, 1.0, -g1, h, z0, f0, z1, f1, work)
+        return _root(body, ep, -1.0, 0.0, 1.0, -g1, h, z0, f0, z1, f1, work)
     if g1 <= 0.0:
-        return _root(body, tp, 1.0, 0.0, 1.0, g1, h, z0, f0, z1, f1, work)
+        return _root(body, ep, 1.0, 0.0, 1.0, g1, h, z0, f0, z1, f1, work)
     # both ends outside: did the relative spin pass through the band in between (a reversal within
     # the step)? Closest approach of phidot_perp to zero on the chord, checked on the interpolant.
     dx, dy, dz = p1x - p0x, p1y - p0y, p1z - p0z
@@ -203,10 +213,10 @@ def _body_theta(body, tp, h, z0, f0, z1, f1, work):
     if not (0.0 < s < 1.0):
         return 1.0
     _dop.hermite(s, h, z0, f0, z1, f1, work)
-    gs = _band_gap(work, body, tp)[0]
+    gs = _band_gap(work, body, ep)[0]
     if gs > 0.0:
         return 1.0
-    return _root(body, tp, 1.0, 0.0, s, gs, h, z0, f0, z1, f1, work)
+    return _root(body, ep, 1.0, 0.0, s, gs, h, z0, f0, z1, f1, work)
 
 
 @njit(cache=True)
@@ -227,12 +237,12 @@ def bframe_tide_event(h, z0, f0, z1, f1, args, work):
     same surfaces are used (identical for planar libration; elsewhere only the step placement is less
     favourable, the model is the same).
     """
-    tp = args[1]
+    ep = args[1]     # the packed effect array; the tidal block at kernels.tides.TIDE_BLOCK
     theta = 1.0
-    if tp[_td.TP_ON_B] != 0.0:
-        theta = min(theta, _body_theta(1, tp, h, z0, f0, z1, f1, work))
-    if tp[_td.TP_ON_A] != 0.0:
-        theta = min(theta, _body_theta(0, tp, h, z0, f0, z1, f1, work))
+    if ep[_td.TIDE_BLOCK + _td.TP_ON_B] != 0.0:
+        theta = min(theta, _body_theta(1, ep, h, z0, f0, z1, f1, work))
+    if ep[_td.TIDE_BLOCK + _td.TP_ON_A] != 0.0:
+        theta = min(theta, _body_theta(0, ep, h, z0, f0, z1, f1, work))
     return theta
 
 

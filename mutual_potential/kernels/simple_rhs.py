@@ -1,5 +1,5 @@
 """Right-hand side and guard of the "simple" model: spherical primary + ellipsoidal secondary with
-second-degree (MacCullagh) gravity, constant-Q tides and NPA effective torque (Meyer+23 §3; note §A.6).
+second-degree (MacCullagh) gravity, and the registered effects (constant-Q tides, NPA effective torque; Meyer+23 §3; note §A.6).
 
 Integrated in the inertial form of DESIGN.md (state layout: mutual_potential/state.py):
 
@@ -20,14 +20,15 @@ Integrated in the inertial form of DESIGN.md (state layout: mutual_potential/sta
   the sampled ``qA`` of this model is constant; the primary's spin is in ``wA``.
 * ``q' = 1/2 q (x) (0, w)`` for both; quaternions are normalised before use.
 
-``args = (sys_p, tide_p, npa_p)``: three float64 arrays. ``sys_p`` layout: indices ``SP_*`` below;
-``tide_p``: kernels.tides; ``npa_p``: kernels.npa.
+``args = (sys_p, effect_p)``: two float64 arrays. ``sys_p`` layout: indices ``SP_*`` below;
+``effect_p``: the packed parameters of every registered effect (kernels/effect_chain.py).
 """
 import math
 
 import numpy as np
 from numba import njit
 
+from . import effect_chain as _ec
 from .eom import assemble_rhs_s
 from .frames import dcm_from_quat_s, mv_s, mtv_s
 from .maccullagh import maccullagh_s
@@ -45,36 +46,39 @@ GUARD_NONFINITE = 2
 GUARD_COLLISION = 10
 
 
-@njit(cache=True)
-def simple_rhs(t, y, args, out):
-    """dy/dt of the simple model into out (20,). t [s] (unused: autonomous), y: state (state.py)."""
+@njit(cache=True, inline="always")
+def simple_rhs_with(chain, t, y, args, out):
+    """dy/dt of the simple model into out (20,) with the effect kernels ``chain``
+    (kernels/effect_chain.py). t [s] (unused: autonomous), y: state (state.py)."""
     sp = args[0]
-    tp = args[1]
-    npp = args[2]
     muA = sp[SP_MUA]
     MB = sp[SP_MB]
-    m = sp[SP_MRED]
-    IA1, IA2, IA3 = sp[SP_IA], sp[SP_IA + 1], sp[SP_IA + 2]
-    IB1, IB2, IB3 = sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2]
     rx, ry, rz = y[0], y[1], y[2]
     na = 1.0 / math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-    aw, ax, ay, az = y[6] * na, y[7] * na, y[8] * na, y[9] * na
+    qa = (y[6] * na, y[7] * na, y[8] * na, y[9] * na)
     nb = 1.0 / math.sqrt(y[13] * y[13] + y[14] * y[14] + y[15] * y[15] + y[16] * y[16])
-    bw, bx, by, bz = y[13] * nb, y[14] * nb, y[15] * nb, y[16] * nb
-    RA = dcm_from_quat_s(aw, ax, ay, az)
-    RB = dcm_from_quat_s(bw, bx, by, bz)
+    qb = (y[13] * nb, y[14] * nb, y[15] * nb, y[16] * nb)
+    RA = dcm_from_quat_s(qa[0], qa[1], qa[2], qa[3])
+    RB = dcm_from_quat_s(qb[0], qb[1], qb[2], qb[3])
+    IB = (sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2])
     # gravity in the paper's B-frame form
     dx, dy, dz = mtv_s(RB, -rx, -ry, -rz)
-    _, gx, gy, gz, Mx, My, Mz = maccullagh_s(dx, dy, dz, muA, MB, IB1, IB2, IB3)
-    fx, fy, fz = mv_s(RB, gx, gy, gz)                       # -dV/dR in N
-    # the sphere feels no gravitational torque; tides, NPA and rigid-body terms are shared
-    assemble_rhs_s(y, aw, ax, ay, az, bw, bx, by, bz, RA, RB, fx, fy, fz, 0.0, 0.0, 0.0, Mx, My, Mz,
-                   m, IA1, IA2, IA3, IB1, IB2, IB3, tp, npp, out)
+    _, gx, gy, gz, Mx, My, Mz = maccullagh_s(dx, dy, dz, muA, MB, IB[0], IB[1], IB[2])
+    F = mv_s(RB, gx, gy, gz)                                # -dV/dR in N
+    # the sphere feels no gravitational torque; the effects and rigid-body terms are shared
+    assemble_rhs_s(y, qa, qb, RA, RB, F, (0.0, 0.0, 0.0), (Mx, My, Mz), sp[SP_MRED],
+                   (sp[SP_IA], sp[SP_IA + 1], sp[SP_IA + 2]), IB, args[1], chain, out)
     # isotropic primary in its non-rotating principal frame (module docstring): QA is constant
     out[6] = 0.0
     out[7] = 0.0
     out[8] = 0.0
     out[9] = 0.0
+
+
+@njit(cache=True)
+def simple_rhs(t, y, args, out):
+    """dy/dt of the simple model into out (20,) with the built-in effects (cached)."""
+    simple_rhs_with(_ec.BUILTIN_KERNELS, t, y, args, out)
 
 
 @njit(cache=True)

@@ -29,7 +29,9 @@ For body i in {A, B} (j its partner), with r = |R|:
 
 Hence dH/dt = 0 exactly and dE/dt = -sum_i |Gamma_i| |phidot_i,perp| <= 0 (note §B.4).
 
-Parameter array ``p`` (float64, length ``N_TIDE_PARAMS``), indices below.
+Parameter array ``p`` (float64, length ``N_TIDE_PARAMS``), indices below. Inside the packed effect
+array of a model (mutual_potential/effects) the block starts at ``TIDE_BLOCK``: the tides are the first
+built-in effect (the secondary-frame band events, kernels/simple_bframe.py, read it there).
 """
 import math
 
@@ -50,6 +52,8 @@ TP_ON_B = 8      # 1.0 tide raised on B enabled, else 0.0
 TP_MRED = 9      # reduced mass m = M_A M_B/(M_A+M_B) [kg]
 TP_MEASURE = 10  # band variable: 0 = |phidot_perp| ("perpendicular"), 1 = |phidot| ("full", GUBAS)
 N_TIDE_PARAMS = 11
+#: offset of the tidal parameters in a model's packed effect array (length prefix at 0)
+TIDE_BLOCK = 1
 
 MEASURE_PERPENDICULAR = 0
 MEASURE_FULL = 1
@@ -80,31 +84,49 @@ def _one_body(K, tau, Iz, band, measure, ir6, rhx, rhy, rhz, px, py, pz):
 
 
 @njit(cache=True, inline="always")
-def tidal_s(rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, p):
-    """Scalar core: returns (GAx, GAy, GAz, GBx, GBy, GBz, gx, gy, gz, power) in N, power = dE/dt [W] <= 0."""
+def tidal_at(rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, p, o):
+    """Scalar core, parameters at ``p[o:o + N_TIDE_PARAMS]``: returns (GAx, GAy, GAz, GBx, GBy, GBz,
+    gx, gy, gz, power), vectors in the common frame of the inputs, power = dE/dt [W] <= 0."""
     r2 = rx * rx + ry * ry + rz * rz
     r = math.sqrt(r2)
     rhx, rhy, rhz = rx / r, ry / r, rz / r
     hx, hy, hz = cross_s(rx, ry, rz, vx, vy, vz)
     ox, oy, oz = hx / r2, hy / r2, hz / r2
     ir6 = 1.0 / (r2 * r2 * r2)
-    band = int(p[TP_BAND])
-    measure = int(p[TP_MEASURE])
+    band = int(p[o + TP_BAND])
+    measure = int(p[o + TP_MEASURE])
     GAx = GAy = GAz = 0.0
     GBx = GBy = GBz = 0.0
     power = 0.0
-    if p[TP_ON_A] != 0.0:
-        GAx, GAy, GAz, pa = _one_body(p[TP_K_A], p[TP_TAU_A], p[TP_IZ_A], band, measure, ir6, rhx, rhy, rhz,
-                                      wax - ox, way - oy, waz - oz)
+    if p[o + TP_ON_A] != 0.0:
+        GAx, GAy, GAz, pa = _one_body(p[o + TP_K_A], p[o + TP_TAU_A], p[o + TP_IZ_A], band, measure, ir6,
+                                      rhx, rhy, rhz, wax - ox, way - oy, waz - oz)
         power -= pa
-    if p[TP_ON_B] != 0.0:
-        GBx, GBy, GBz, pb = _one_body(p[TP_K_B], p[TP_TAU_B], p[TP_IZ_B], band, measure, ir6, rhx, rhy, rhz,
-                                      wbx - ox, wby - oy, wbz - oz)
+    if p[o + TP_ON_B] != 0.0:
+        GBx, GBy, GBz, pb = _one_body(p[o + TP_K_B], p[o + TP_TAU_B], p[o + TP_IZ_B], band, measure, ir6,
+                                      rhx, rhy, rhz, wbx - ox, wby - oy, wbz - oz)
         power -= pb
     Gox, Goy, Goz = -(GAx + GBx), -(GAy + GBy), -(GAz + GBz)
     cx, cy, cz = cross_s(Gox, Goy, Goz, rx, ry, rz)
-    f = 1.0 / (p[TP_MRED] * r2)
+    f = 1.0 / (p[o + TP_MRED] * r2)
     return GAx, GAy, GAz, GBx, GBy, GBz, cx * f, cy * f, cz * f, power
+
+
+@njit(cache=True, inline="always")
+def tidal_s(rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, p):
+    """:func:`tidal_at` with the parameters at the start of ``p``."""
+    return tidal_at(rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, p, 0)
+
+
+@njit(cache=True, inline="always")
+def tide_effect(ep, o, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
+                IB1, IB2, IB3, m):
+    """The tides as an effect (kernels/effect_chain.py protocol): every vector in the common frame C
+    (the kernel is frame-covariant, note §B.2); torques on A and B in C, none in B body components,
+    the orbit acceleration gamma_orb in C, power = dE/dt [W]."""
+    GAx, GAy, GAz, GBx, GBy, GBz, gx, gy, gz, P = tidal_at(rx, ry, rz, vx, vy, vz, wax, way, waz,
+                                                          wbx, wby, wbz, ep, o)
+    return GAx, GAy, GAz, GBx, GBy, GBz, 0.0, 0.0, 0.0, gx, gy, gz, P
 
 
 @njit(cache=True)

@@ -1,0 +1,70 @@
+"""Right-hand sides, drivers and power columns over an effect chain that is not the built-in one.
+
+A model's compiled right-hand side is written once as ``body(chain, t, y, args, out)``
+(``inline="always"``; e.g. kernels.simple_rhs.simple_rhs_with). With the built-in effects the model
+uses its cached wrapper, which passes the global kernels.effect_chain.BUILTIN_KERNELS. With an
+effect registered from outside the package the chain is only known at model-build time, so this
+module binds it in a closure (:func:`bind_rhs`) and drives the closure with the generic DOP853
+kernels (:func:`generic_drivers`). numba caches neither a closure over a tuple of dispatchers nor a
+function with a dispatcher in its signature: these are compiled in every process (~30-60 s per
+model form on the development machine). Bound functions are memoised per (body, chain) for the
+life of the process.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..kernels import dop853 as _dop
+from ..kernels import effect_chain as _ec
+
+_BOUND: dict = {}
+
+
+def bind_rhs(body, chain):
+    """``rhs(t, y, args, out) = body(chain, t, y, args, out)`` compiled for this chain."""
+    key = ("rhs", body, chain)
+    if key not in _BOUND:
+        @njit
+        def rhs(t, y, args, out):
+            body(chain, t, y, args, out)
+        _BOUND[key] = rhs
+    return _BOUND[key]
+
+
+def power_rows(chain):
+    """``f(ep, Y, IB, m) -> (n, len(chain))`` power [W] of every effect at every sample
+    (kernels.effect_chain.effects_power_rows) for this chain."""
+    if chain == _ec.BUILTIN_KERNELS:
+        return _ec.builtin_power_rows
+    key = ("power", chain)
+    if key not in _BOUND:
+        k = len(chain)
+
+        @njit
+        def rows(ep, Y, IB, m):
+            out = np.zeros((Y.shape[0], k))
+            _ec.effects_power_rows(chain, ep, Y, IB, m, out)
+            return out
+        _BOUND[key] = rows
+    return _BOUND[key]
+
+
+def generic_drivers(rhs, guard, event=None):
+    """(chunk_driver, step_driver) over the generic DOP853 kernels for a bound ``rhs`` (the
+    arguments of kernels.dop853.dop853_chunk without rhs and guard; the chunk driver takes a final
+    ``events`` flag: locate the roots of ``event``, when given, as kernels/bframe_driver.py does)."""
+
+    def chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
+              pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, events=False):
+        if events and event is not None:
+            return _dop.dop853_chunk_events(rhs, guard, event, True, args, t, y, f, h, t_samples, rtol,
+                                            atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old,
+                                            pend_F, Y_out, y_end, f_end, yold_end, F_end)
+        return _dop.dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
+                                 pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end)
+
+    def step(args, t0, y0, f0, rtol, atol_v):
+        return _dop.initial_step(rhs, args, t0, y0, f0, rtol, atol_v)
+
+    return chunk, step

@@ -1,0 +1,116 @@
+"""The chain of dissipation effects: every registered effect's compiled kernel summed in one place
+(DESIGN.md "Adding an effect"; the effects themselves: mutual_potential/effects).
+
+**Kernel protocol** (one signature for every effect)::
+
+    kernel(ep, o, rx, ry, rz, vx, vy, vz, wAx, wAy, wAz, wBx, wBy, wBz, wbx, wby, wbz, RB,
+           IB1, IB2, IB3, m)
+      -> (GAx, GAy, GAz, GBx, GBy, GBz, Gbx, Gby, Gbz, ax, ay, az, P)
+
+Inputs: ``ep`` the model's packed effect array and ``o`` the offset of this effect's parameters in
+it; ``R`` [m], ``V`` [m/s] (inertial relative velocity), ``wA``, ``wB`` [rad/s] in a common frame C
+(N for the inertial form, B for the secondary-frame form of the simple model; an effect written in
+vectors only is frame-covariant, note §B.2); ``wb`` [rad/s] the secondary's spin in B body
+components, ``RB`` the B -> C DCM (row-major 9-tuple), ``IB*`` the secondary's principal moments
+[kg m^2], ``m`` the reduced mass [kg]. Outputs: torque on A in C, torque on B in C, torque on B in B
+body components [N m], orbit acceleration (added to dV/dt) in C [m s^-2], and the effect's power
+``P = dE/dt`` [W] (``Gamma_A . wA + (Gamma_B + RB Gamma_b) . wB + m a . V``).
+
+**Packing**: ``ep`` holds the effects' parameter blocks in chain order, each prefixed by its length:
+``[n_1, p_1 (n_1 values), n_2, p_2, ...]``; :func:`effects_sum` walks it with the offsets.
+
+**Chains**: :data:`BUILTIN_KERNELS` is the chain of the built-in effects (the compiled mirror of
+``mutual_potential.effects.BUILTIN_EFFECTS``, which checks at import that the two agree). The cached
+right-hand sides reference it as a module global, so numba caches them (a tuple closed over by a
+function, or a dispatcher in a signature, is not cached: kernels/simple_driver.py). A model built
+with an effect registered from outside the package gets uncached closures over a longer chain
+(mutual_potential/effects/chain.py).
+"""
+import math
+import warnings
+
+import numpy as np
+from numba import literal_unroll, njit
+from numba.core.errors import NumbaExperimentalFeatureWarning
+
+from . import npa as _npa
+from . import tides as _tides
+from .frames import dcm_from_quat_s, mv_s
+
+# Iterating a tuple of dispatchers uses numba's first-class function types, which numba flags as
+# experimental on every compilation. The use here is the documented literal_unroll over a
+# heterogeneous tuple (each kernel keeps its own type), verified by the tests of both models; the
+# warning carries no information for a user of this package, so it is silenced for that message only.
+warnings.filterwarnings("ignore", message=".*First-class function type feature is experimental.*",
+                        category=NumbaExperimentalFeatureWarning)
+
+#: Compiled kernels of the built-in effects, in mutual_potential.effects.BUILTIN_EFFECTS order.
+BUILTIN_KERNELS = (_tides.tide_effect, _npa.npa_effect)
+#: Number of values the chain returns (effects_sum).
+N_CHAIN_OUT = 13
+
+
+@njit(cache=True, inline="always")
+def effects_sum(chain, ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
+                IB1, IB2, IB3, m):
+    """Sum of every kernel of ``chain`` (module docstring protocol) over the packed array ``ep``.
+
+    Returns the summed (GA_C, GB_C, GB_body, acc_C, P). The sums start at 0.0 and add the effects in
+    chain order, so a single active effect's terms pass through exactly (0.0 + x = x)."""
+    GAx = GAy = GAz = 0.0
+    GBx = GBy = GBz = 0.0
+    Gbx = Gby = Gbz = 0.0
+    ax = ay = az = 0.0
+    P = 0.0
+    o = 0
+    for k in literal_unroll(chain):
+        n = int(ep[o])
+        r = k(ep, o + 1, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
+              IB1, IB2, IB3, m)
+        GAx += r[0]
+        GAy += r[1]
+        GAz += r[2]
+        GBx += r[3]
+        GBy += r[4]
+        GBz += r[5]
+        Gbx += r[6]
+        Gby += r[7]
+        Gbz += r[8]
+        ax += r[9]
+        ay += r[10]
+        az += r[11]
+        P += r[12]
+        o += n + 1
+    return GAx, GAy, GAz, GBx, GBy, GBz, Gbx, Gby, Gbz, ax, ay, az, P
+
+
+@njit(cache=True, inline="always")
+def effects_power_rows(chain, ep, Y, IB, m, out):
+    """Power ``dE/dt`` [W] of every effect of ``chain`` at each sample: ``out[k, j]`` for sample row
+    ``Y[k]`` (common state, mutual_potential/state.py) and the j-th effect; vectors passed in N
+    (C = N, quaternions normalised), IB (3,) the secondary's principal moments [kg m^2], m [kg]."""
+    for k in range(Y.shape[0]):
+        y = Y[k]
+        na = 1.0 / math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
+        nb = 1.0 / math.sqrt(y[13] * y[13] + y[14] * y[14] + y[15] * y[15] + y[16] * y[16])
+        RA = dcm_from_quat_s(y[6] * na, y[7] * na, y[8] * na, y[9] * na)
+        RB = dcm_from_quat_s(y[13] * nb, y[14] * nb, y[15] * nb, y[16] * nb)
+        wax, way, waz = mv_s(RA, y[10], y[11], y[12])
+        wbx, wby, wbz = mv_s(RB, y[17], y[18], y[19])
+        o = 0
+        j = 0
+        for kern in literal_unroll(chain):
+            n = int(ep[o])
+            r = kern(ep, o + 1, y[0], y[1], y[2], y[3], y[4], y[5], wax, way, waz, wbx, wby, wbz,
+                     y[17], y[18], y[19], RB, IB[0], IB[1], IB[2], m)
+            out[k, j] = r[12]
+            o += n + 1
+            j += 1
+
+
+@njit(cache=True)
+def builtin_power_rows(ep, Y, IB, m):
+    """:func:`effects_power_rows` of :data:`BUILTIN_KERNELS` -> (n, len(BUILTIN_KERNELS)) [W]."""
+    out = np.zeros((Y.shape[0], len(BUILTIN_KERNELS)))
+    effects_power_rows(BUILTIN_KERNELS, ep, Y, IB, m, out)
+    return out
