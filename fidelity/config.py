@@ -41,6 +41,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 from fidelity.units import DAY_S, YEAR_S
+from mutual_potential.defaults import DEFAULT_MAX_STEPS
 
 __all__ = [
     "ConfigError",
@@ -150,42 +151,28 @@ class BodyConfig:
     density_kg_m3: float = 2200.0
 
 
-@dataclass(frozen=True)
-class DissipationConfig:
-    """``[dissipation]``: tides (note §B) and NPA damping of the secondary (note §C).
+def _compose_dissipation() -> type:
+    """``[dissipation]``: the keys every built-in effect declares (mutual_potential/effects: each
+    effect's ``config`` dataclass), in effect order, with the effects' defaults."""
+    from mutual_potential.effects import BUILTIN_EFFECTS
 
-    Maps onto ``mutual_potential.models.TideSpec`` / ``NPASpec``:
+    fields, seen, docs = [], {}, []
+    for e in BUILTIN_EFFECTS:
+        for f in e.config_fields():
+            if f.name in seen:
+                raise AssertionError(f"[dissipation] key {f.name!r} declared by effects {seen[f.name]!r} "
+                                     f"and {e.name!r}")
+            seen[f.name] = e.name
+            fields.append((f.name, f.type, field(default=f.default)))
+        docs.append(f"* {e.name} (``{e.spec.__name__}``): {' '.join((e.config.__doc__ or '').split())}")
+    doc = ("``[dissipation]``: the keys of the built-in effects (mutual_potential/effects), composed "
+           "from their declarations; each maps onto the effect's spec, which validates it (once).\n\n"
+           + "\n".join(docs))
+    return dataclasses.make_dataclass("DissipationConfig", fields, frozen=True,
+                                      namespace={"__doc__": doc, "__module__": __name__})
 
-    * ``tides`` (master switch) and ``tide_primary`` / ``tide_secondary`` (tide raised on A / B)
-      -> ``TideSpec.enabled_primary/secondary``; ``qk_primary``, ``qk_secondary`` = Q/k (nominal
-      rounded 300 R values 1e5 / 2.5e4, Meyer+23 §3.1, note §B.1); ``tide_band`` =
-      ``"jacobson-scheeres"`` (note §B.3 linear band) or ``"none"`` (pure sign law);
-      ``tide_band_tau_s`` overrides the band time tau [s]; ``tide_band_measure`` =
-      ``"perpendicular"`` (default) | ``"full"`` chooses the relative-spin magnitude tested against the
-      band (kernels/tides.py).
-    * ``npa`` -> ``NPASpec.enabled``; ``npa_rate_model`` (``"sharma-relaxation"`` substitute of note
-      §C.2, or ``"prescribed"`` with ``npa_edot_W`` [W] <= 0); ``npa_D`` (Sharma et al. 2005 shape
-      factor); ``npa_muq_relation`` (``"paper"`` f = 1 or ``"murray-dermott"`` f = 4 pi/19, note
-      §C.3); ``npa_qk`` (Q/k for muQ, default qk_secondary); ``npa_direction`` (``"paper"`` note §C.4
-      or ``"perpendicular"``); ``npa_switch_ratio`` (> 1, regularisation of the Hz = 0 singularity).
-    """
 
-    tides: bool = True
-    tide_primary: bool = True
-    tide_secondary: bool = True
-    qk_primary: float = 1.0e5
-    qk_secondary: float = 2.5e4
-    tide_band: str = "jacobson-scheeres"
-    tide_band_tau_s: float | None = None
-    tide_band_measure: str = "perpendicular"
-    npa: bool = True
-    npa_rate_model: str = "sharma-relaxation"
-    npa_D: float = 200.0
-    npa_muq_relation: str = "paper"
-    npa_qk: float | None = None
-    npa_edot_W: float = 0.0
-    npa_direction: str = "paper"
-    npa_switch_ratio: float = 10.0
+DissipationConfig = _compose_dissipation()
 
 
 @dataclass(frozen=True)
@@ -229,7 +216,7 @@ class IntegratorConfig:
     method: str = "dop853"
     rtol: float = 3e-13
     atol: float = 3e-13
-    max_steps: int = 100_000_000
+    max_steps: int = DEFAULT_MAX_STEPS
     tide_events: bool = False
 
 
@@ -618,28 +605,31 @@ def _check_rotation(name: str, R) -> None:
         raise ConfigError(name, "not a proper rotation (det R = -1, a reflection)")
 
 
+def _validate_dissipation(d) -> None:
+    """Each built-in effect's spec validates its own ``[dissipation]`` keys (the one place those
+    checks are written); a SpecError becomes a ConfigError naming ``dissipation.<key>``."""
+    from mutual_potential.effects import BUILTIN_EFFECTS
+    from mutual_potential.errors import SpecError
+
+    for e in BUILTIN_EFFECTS:
+        try:
+            e.from_config(d, True)
+        except SpecError as err:
+            key = e.config_keys.get(err.field or "")
+            if key is None:
+                raise ConfigError("dissipation", str(err)) from None
+            msg = str(err)
+            if msg.startswith(err.field):
+                msg = msg[len(err.field):].lstrip()
+            raise ConfigError(f"dissipation.{key}", msg) from None
+
+
 def _validate(s: Scenario) -> Scenario:
     _positive("system.G", s.system.G)
     primary = _validate_body("primary", s.primary, s.base_dir)
     secondary = _validate_body("secondary", s.secondary, s.base_dir)
 
-    d = s.dissipation
-    from mutual_potential import models as _m  # choice lists live with the specs
-
-    _positive("dissipation.qk_primary", d.qk_primary)
-    _positive("dissipation.qk_secondary", d.qk_secondary)
-    _positive("dissipation.tide_band_tau_s", d.tide_band_tau_s)
-    _positive("dissipation.npa_D", d.npa_D)
-    _positive("dissipation.npa_qk", d.npa_qk)
-    if not d.npa_switch_ratio > 1.0:
-        raise ConfigError("dissipation.npa_switch_ratio", f"must be > 1, got {d.npa_switch_ratio!r}")
-    if d.npa_edot_W > 0.0:
-        raise ConfigError("dissipation.npa_edot_W", f"must be <= 0 (dissipation), got {d.npa_edot_W!r}")
-    _choice("dissipation.tide_band", d.tide_band, _m.TIDE_BANDS)
-    _choice("dissipation.tide_band_measure", d.tide_band_measure, _m.TIDE_BAND_MEASURES)
-    _choice("dissipation.npa_rate_model", d.npa_rate_model, _m.NPA_RATE_MODELS)
-    _choice("dissipation.npa_direction", d.npa_direction, _m.NPA_DIRECTIONS)
-    _choice("dissipation.npa_muq_relation", d.npa_muq_relation, _m.MUQ_RELATIONS)
+    _validate_dissipation(s.dissipation)
 
     im = s.impact
     if im.beta is not None and not im.beta >= 0:

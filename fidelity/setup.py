@@ -276,24 +276,17 @@ def build_system(scenario: Scenario, density_primary: float | None = None,
     if model is not None and not model_uses_primary_figure(model):
         A = sphere_equivalent(A)
     B = make_body(scenario.secondary, "secondary", density_secondary)
-    tides, npa = _dissipation_specs(scenario, on=dissipation)
-    return models.SystemSpec(G=scenario.system.G, primary=A, secondary=B, tides=tides, npa=npa,
-                             order=scenario.hifi.order)
+    return models.SystemSpec(G=scenario.system.G, primary=A, secondary=B, order=scenario.hifi.order,
+                             **_dissipation_specs(scenario, on=dissipation))
 
 
-def _dissipation_specs(scenario: Scenario, on: bool = True):
-    """Map ``[dissipation]`` onto mutual_potential's TideSpec / NPASpec."""
-    from mutual_potential import models
+def _dissipation_specs(scenario: Scenario, on: bool = True) -> dict:
+    """Map ``[dissipation]`` onto the spec of every built-in effect with scenario keys
+    (mutual_potential/effects): ``{effect name: spec}``, the SystemSpec fields of those effects."""
+    from mutual_potential.effects import BUILTIN_EFFECTS
 
-    d = scenario.dissipation
-    tides = models.TideSpec(enabled_primary=bool(on and d.tides and d.tide_primary),
-                            enabled_secondary=bool(on and d.tides and d.tide_secondary),
-                            qk_primary=d.qk_primary, qk_secondary=d.qk_secondary, band=d.tide_band,
-                            band_tau_s=d.tide_band_tau_s, band_measure=d.tide_band_measure)
-    npa = models.NPASpec(enabled=bool(on and d.npa), rate_model=d.npa_rate_model, shape_factor_D=d.npa_D,
-                         muq_relation=d.npa_muq_relation, qk=d.npa_qk, edot_W=d.npa_edot_W,
-                         direction=d.npa_direction, switch_ratio=d.npa_switch_ratio)
-    return tides, npa
+    return {e.name: e.from_config(scenario.dissipation, on) for e in BUILTIN_EFFECTS
+            if e.from_config is not None}
 
 
 # --------------------------------------------------------------------------------------------

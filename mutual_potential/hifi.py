@@ -44,8 +44,10 @@ from .kernels import hifi_rhs as _hk
 from .kernels import lgvi as _lg
 from .kernels import mutual as _mu
 from .kernels import mutual_fused as _mf
-from .models import (Model, ModelInfo, SpecError, SystemSpec, _check_sync, npa_params, register_model,
-                     tide_params)
+from .effects import effect_set
+from .effects.chain import bind_rhs
+from .kernels import effect_chain as _ec
+from .models import Model, ModelInfo, SpecError, SystemSpec, _check_sync, register_model
 
 # The compiled drivers below pass hifi_rhs / hifi_gravity to the generic kernels as first-class
 # function values. Referenced as plain globals of this module they count as "dynamic globals" and
@@ -62,12 +64,13 @@ __all__ = ["hifi_rhs", "hifi_gravity", "hifi_potential", "hifi_chunk", "hifi_ini
 #: moments (polyhedra.to_principal_frame leaves ~1e-15; Euler's equations use the diagonal inertia).
 PRINCIPAL_TOL = 1e-9
 
-# Argument tuple of the default ("fused") gravity kernel: six arrays only, because every array in the
+# Argument tuple of the default ("fused") gravity kernel: five arrays only, because every array in the
 # tuple costs a reference-count round trip at each non-inlined call (kernels/mutual_fused.py).
-F_SP, F_TP, F_NPP, F_FI, F_FF, F_WS = range(6)
+# F_EP / A_EP: the packed parameters of every effect (mutual_potential/effects).
+F_SP, F_EP, F_FI, F_FF, F_WS = range(5)
 # Argument tuple of the "general" kernel (reference path).
-A_SP, A_TP, A_NPP, A_TA, A_TB, A_R0, A_R1, A_R2, A_COEF, A_PACKED = range(10)
-A_C, A_RA, A_TBP, A_DVDR, A_MB, A_MA, A_WORK = range(10, 17)
+A_SP, A_EP, A_TA, A_TB, A_R0, A_R1, A_R2, A_COEF, A_PACKED = range(9)
+A_C, A_RA, A_TBP, A_DVDR, A_MB, A_MA, A_WORK = range(9, 16)
 
 #: Gravity kernels of the hifi model (option ``gravity_kernel``): "fused" (default) evaluates the
 #: body-specific tables of mutual_potential.fused (pruned by the bodies' exact zero integrals, T_A
@@ -86,15 +89,22 @@ INFO = ModelInfo(name="hifi", summary="full two-rigid-body problem, order-N mutu
 
 # ---- default path: fused tables ---------------------------------------------------------------
 
-@njit(cache=True)
-def hifi_rhs(t, y, args, out):
-    """dy/dt (20,) of the hifi model into ``out`` (t [s] unused: autonomous). kernels/hifi_rhs.py
-    gives the equations; gravity via kernels.mutual_fused.fused_force_torque."""
+@njit(cache=True, inline="always")
+def hifi_rhs_with(esum, t, y, args, out):
+    """dy/dt (20,) of the hifi model into ``out`` with the compiled effect sum ``esum`` (kernels.effect_chain.make_effects_sum) (t [s] unused:
+    autonomous). kernels/hifi_rhs.py gives the equations; gravity via
+    kernels.mutual_fused.fused_force_torque."""
     ws = args[F_WS]
     sp = args[F_SP]
     _hk.hifi_frames_ws(y, ws)
     _mf.fused_force_torque(args[F_FI], args[F_FF], ws, sp[_hk.HP_G])
-    _hk.hifi_assemble_ws(y, ws, sp, args[F_TP], args[F_NPP], out)
+    _hk.hifi_assemble_ws_with(esum, y, ws, sp, args[F_EP], out)
+
+
+@njit(cache=True)
+def hifi_rhs(t, y, args, out):
+    """:func:`hifi_rhs_with` with the built-in effects (cached)."""
+    hifi_rhs_with(_ec.builtin_sum, t, y, args, out)
 
 
 @njit(cache=True)
@@ -159,11 +169,17 @@ def _gravity_A_general(y, args):
                                             args[A_MA], args[A_WORK])
 
 
+@njit(cache=True, inline="always")
+def hifi_rhs_general_with(esum, t, y, args, out):
+    """:func:`hifi_rhs_with` with the general merged table (expansion.mutual_force_torque_rotated)."""
+    _gravity_A_general(y, args)
+    _hk.hifi_assemble_with(esum, y, args[A_DVDR], args[A_MB], args[A_MA], args[A_SP], args[A_EP], out)
+
+
 @njit(cache=True)
 def hifi_rhs_general(t, y, args, out):
-    """:func:`hifi_rhs` with the general merged table (expansion.mutual_force_torque_rotated)."""
-    _gravity_A_general(y, args)
-    _hk.hifi_assemble(y, args[A_DVDR], args[A_MB], args[A_MA], args[A_SP], args[A_TP], args[A_NPP], out)
+    """:func:`hifi_rhs_general_with` with the built-in effects (cached)."""
+    hifi_rhs_general_with(_ec.builtin_sum, t, y, args, out)
 
 
 @njit(cache=True)
@@ -263,28 +279,30 @@ def _build_hifi(system: SystemSpec, **options) -> Model:
     sp[_hk.HP_IA:_hk.HP_IA + 3] = A.inertia
     sp[_hk.HP_IB:_hk.HP_IB + 3] = B.inertia
     sp[_hk.HP_RLIM] = A.max_extent + B.max_extent
-    tp = tide_params(system)
-    npp = npa_params(system)
+    es = effect_set(system)
+    ep = es.params
     used = dict(used)
     used["order"] = N
     used["gravity_kernel"] = kernel
     if kernel == "fused":
         ft = _fu.build_fused_tables(mg.TA, mg.TB, N)   # cached per body pair
-        args = (sp, tp, npp, ft.fi, ft.ff, ft.new_workspace())
-        return Model(name="hifi", rhs=hifi_rhs, guard=_hk.hifi_guard, args=args, system=system,
-                     potential_fn=lambda Y: hifi_potential(Y, args), tide_p=tp, npa_p=npp,
-                     options=used, chunk_driver=hifi_chunk, step_driver=hifi_initial_step,
-                     lgvi_driver=hifi_lgvi_chunk)
+        args = (sp, ep, ft.fi, ft.ff, ft.new_workspace())
+        rhs, chunk, step = ((hifi_rhs, hifi_chunk, hifi_initial_step) if es.builtin
+                            else (bind_rhs(hifi_rhs_with, es.chain), None, None))
+        return Model(name="hifi", rhs=rhs, guard=_hk.hifi_guard, args=args, system=system,
+                     potential_fn=lambda Y: hifi_potential(Y, args), effects=es,
+                     options=used, chunk_driver=chunk, step_driver=step, lgvi_driver=hifi_lgvi_chunk)
     r0, r1, r2 = (np.array(a) for a in tables.rotation_args)
     n1 = N + 1
-    args = (sp, tp, npp, np.array(mg.TA), np.array(mg.TB), r0, r1, r2,
+    args = (sp, ep, np.array(mg.TA), np.array(mg.TB), r0, r1, r2,
             np.array(tables.coef), np.array(tables.packed),
             np.zeros((3, 3)), np.zeros(3), np.zeros((n1, n1, n1)), np.zeros(3), np.zeros(3),
             np.zeros(3), tables.new_workspace())
-    return Model(name="hifi", rhs=hifi_rhs_general, guard=_hk.hifi_guard, args=args, system=system,
-                 potential_fn=lambda Y: hifi_potential_general(Y, args), tide_p=tp, npa_p=npp,
-                 options=used, chunk_driver=hifi_chunk_general, step_driver=hifi_initial_step_general,
-                 lgvi_driver=hifi_lgvi_chunk_general)
+    rhs, chunk, step = ((hifi_rhs_general, hifi_chunk_general, hifi_initial_step_general) if es.builtin
+                        else (bind_rhs(hifi_rhs_general_with, es.chain), None, None))
+    return Model(name="hifi", rhs=rhs, guard=_hk.hifi_guard, args=args, system=system,
+                 potential_fn=lambda Y: hifi_potential_general(Y, args), effects=es,
+                 options=used, chunk_driver=chunk, step_driver=step, lgvi_driver=hifi_lgvi_chunk_general)
 
 
 def convergence_limit(system: SystemSpec) -> float:

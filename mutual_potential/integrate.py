@@ -44,7 +44,7 @@ from .state import N_STATE, check_state
 
 DEFAULT_RTOL = 3e-13
 DEFAULT_ATOL = 3e-13
-DEFAULT_MAX_STEPS = 50_000_000
+from .defaults import DEFAULT_MAX_STEPS  # noqa: E402  (one value for the API and [integrator])
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,8 @@ class Method:
     dense_output : samples come from an interpolant at any requested time (False: every sample time
         must lie on the fixed step grid).
     exact_chunking : a run cut into chunks is bit-identical to an uninterrupted one (resume).
-    conservative_only : refuses tides and NPA (a variational integrator of a conservative system).
+    conservative_only : refuses every enabled effect (mutual_potential/effects: a variational integrator
+        of the conservative gravity only).
     tide_events : can locate the tidal band's edges (``tide_events=True``) in a model's internal form.
     model_field : the :class:`~mutual_potential.models.Model` field holding the compiled driver the
         method needs (None: the model's rhs/guard suffice). A model that declares the method in its
@@ -239,10 +240,13 @@ def check_method(model, method: str) -> "Method":
     if meth.model_field is not None and getattr(model, meth.model_field) is None:
         raise IntegrationError(f"model {model.name!r} provides no Model.{meth.model_field} "
                                f"(needed by method {method!r})")
-    sy = model.system
-    if meth.conservative_only and (sy.tides.enabled or sy.npa.enabled):
+    on = model.effects.enabled() if meth.conservative_only else ()   # it integrates the gravity only
+    if on:
+        keys = [f"{e.config_fields()[0].name} = false" for e in model.effects.effects
+                if e.name in on and e.config is not None]
+        how = f" ([dissipation] {', '.join(keys)})" if keys else ""
         raise IntegrationError(f"method {method!r} is for conservative runs only (variational integrator, "
-                               "note §D.10): switch off tides and NPA or use method 'dop853'")
+                               f"note §D.10): switch off {', '.join(on)}{how} or use method 'dop853'")
     return meth
 
 

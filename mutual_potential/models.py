@@ -12,7 +12,9 @@ without building through :func:`model_info`):
     @register_model("hifi", INFO)
     def _build_hifi(system, **options) -> Model: ...
 
-The shared tidal and NPA parameter arrays are built by :func:`tide_params` and :func:`npa_params`.
+The dissipation effects (tides, NPA and any registered one) come with the model's EffectSet
+(mutual_potential/effects; one packed parameter array in ``args``); :func:`tide_params` and
+:func:`npa_params` remain as the tides' / NPA's parameter packing for one system.
 """
 from __future__ import annotations
 
@@ -25,131 +27,23 @@ from typing import Any, Callable, Dict, Mapping
 
 import numpy as np
 
+from . import effects as _effects
 from .bodies import Body
-from .kernels import npa as _npa
-from .kernels import tides as _tides
+from .effects.npa import MUQ_RELATIONS, NPA_DIRECTIONS, NPA_RATE_MODELS, NPASpec, muq  # noqa: F401
+from .effects.tides import TIDE_BAND_MEASURES, TIDE_BANDS, TideSpec  # noqa: F401  (re-exports)
+from .errors import SpecError, check_choice as _choice, check_positive as _pos  # noqa: F401
 from .kernels.diagnostics import DIAG_COLUMNS, N_DIAG, diagnostics_kernel, total_energy
 from .state import N_STATE
 
-
-class SpecError(ValueError):
-    """Invalid system / dissipation / model specification (the message names the field)."""
-
-
-TIDE_BANDS = ("jacobson-scheeres", "none")
-TIDE_BAND_MEASURES = ("perpendicular", "full")
-NPA_RATE_MODELS = ("sharma-relaxation", "prescribed")
-NPA_DIRECTIONS = ("paper", "perpendicular")
-MUQ_RELATIONS = ("paper", "murray-dermott")
 SYNC_X_AXES = ("to-primary", "from-primary")
-
-
-def _choice(name, value, allowed):
-    if value not in allowed:
-        raise SpecError(f"{name} must be one of {allowed}, got {value!r}")
-
-
-def _pos(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise SpecError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise SpecError(f"{name} must be finite and > 0, got {value!r}")
-
-
-@dataclass(frozen=True)
-class TideSpec:
-    """Constant-Q tides (Meyer+23 §3.1; note §B).
-
-    enabled_primary, enabled_secondary : bool
-        Tide raised on A / on B.
-    qk_primary, qk_secondary : float
-        Q/k of A and B (nominal, rounded 300 R: 1e5 and 2.5e4; Meyer+23 §3.1).
-    band : "jacobson-scheeres" | "none"
-        Near-synchronous linearisation (note §B.3: tau = sqrt(6/(pi G rho)), delta = Gamma0 tau / I_z,
-        torque I_z |phidot| / tau inside the band) or the pure sign law.
-    band_tau_s : float or None
-        Override tau [s] for both bodies (None: the density formula).
-    band_measure : "perpendicular" | "full"
-        Relative-spin magnitude tested against the band: |phidot_perp| (default; the part of the
-        relative spin that moves the bulge, continuous torque) or the full |phidot| (GUBAS form,
-        note §B.3). Identical for planar libration. See kernels/tides.py for the reasoning.
-    """
-
-    enabled_primary: bool = False
-    enabled_secondary: bool = False
-    qk_primary: float = 1.0e5
-    qk_secondary: float = 2.5e4
-    band: str = "jacobson-scheeres"
-    band_tau_s: float | None = None
-    band_measure: str = "perpendicular"
-
-    def __post_init__(self):
-        _pos("tides.qk_primary", self.qk_primary)
-        _choice("tides.band_measure", self.band_measure, TIDE_BAND_MEASURES)
-        _pos("tides.qk_secondary", self.qk_secondary)
-        _choice("tides.band", self.band, TIDE_BANDS)
-        if self.band_tau_s is not None:
-            _pos("tides.band_tau_s", self.band_tau_s)
-
-    @property
-    def enabled(self) -> bool:
-        return bool(self.enabled_primary or self.enabled_secondary)
-
-
-@dataclass(frozen=True)
-class NPASpec:
-    """NPA (wobble) dissipation of the secondary as an effective torque (Meyer+23 §3.2; note §C).
-
-    enabled : bool
-    rate_model : "sharma-relaxation" | "prescribed"
-        sharma-relaxation (default; note §C.2 substitute for Breiter et al. 2012, whose Psi is
-        unavailable): Edot = -(T - L^2/2C)/T_d, T_d = D muQ/(rho a^2 Omega^3), Omega = |w_B|,
-        a = longest semiaxis. prescribed: Edot = edot_W (tests).
-    shape_factor_D : float
-        D of Sharma, Burns & Hui (2005), "a few hundred"; default 200.
-    muq_relation : "paper" | "murray-dermott"
-        muQ = f G (Q/k) rho^2 R^2 with f = 1 (Meyer+23 §3.2, default) or 4 pi/19 (note §C.3).
-    qk : float or None
-        Q/k used for muQ (None: TideSpec.qk_secondary, as the paper uses the same Q).
-    edot_W : float
-        Prescribed rate [W], must be <= 0.
-    direction : "paper" | "perpendicular"
-        paper: note §C.4 torque, switched to the perpendicular form where |w.G_hat| < |w_perp|/switch_ratio
-        (regularisation of the Hz = 0 singularity; kernels/npa.py); perpendicular: along -w_perp.
-    switch_ratio : float
-        > 1; see direction.
-    """
-
-    enabled: bool = False
-    rate_model: str = "sharma-relaxation"
-    shape_factor_D: float = 200.0
-    muq_relation: str = "paper"
-    qk: float | None = None
-    edot_W: float = 0.0
-    direction: str = "paper"
-    switch_ratio: float = 10.0
-
-    def __post_init__(self):
-        _choice("npa.rate_model", self.rate_model, NPA_RATE_MODELS)
-        _choice("npa.muq_relation", self.muq_relation, MUQ_RELATIONS)
-        _choice("npa.direction", self.direction, NPA_DIRECTIONS)
-        _pos("npa.shape_factor_D", self.shape_factor_D)
-        if self.qk is not None:
-            _pos("npa.qk", self.qk)
-        e = float(self.edot_W)
-        if not math.isfinite(e) or e > 0.0:
-            raise SpecError(f"npa.edot_W must be finite and <= 0 (dissipation), got {self.edot_W!r}")
-        _pos("npa.switch_ratio", self.switch_ratio)
-        if self.switch_ratio <= 1.0:
-            raise SpecError(f"npa.switch_ratio must be > 1, got {self.switch_ratio!r}")
 
 
 @dataclass(frozen=True)
 class SystemSpec:
     """Resolved physical system: G [m^3 kg^-1 s^-2], the two bodies, dissipation, expansion order
-    (hifi only; the simple model is degree 2 by construction)."""
+    (hifi only; the simple model is degree 2 by construction). ``tides``, ``npa``: the built-in
+    effects' specs (mutual_potential/effects); ``effects``: specs of effects registered from outside
+    the package, by effect name (absent: that effect off)."""
 
     G: float
     primary: Body
@@ -157,6 +51,7 @@ class SystemSpec:
     tides: TideSpec = field(default_factory=TideSpec)
     npa: NPASpec = field(default_factory=NPASpec)
     order: int = 2
+    effects: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
         _pos("system.G", self.G)
@@ -168,6 +63,8 @@ class SystemSpec:
             raise SpecError("system.tides must be a TideSpec")
         if not isinstance(self.npa, NPASpec):
             raise SpecError("system.npa must be a NPASpec")
+        if not isinstance(self.effects, Mapping):
+            raise SpecError("system.effects must be a mapping of effect name -> spec")
         if int(self.order) != self.order or self.order < 0:
             raise SpecError(f"system.order must be a non-negative integer, got {self.order!r}")
 
@@ -181,45 +78,14 @@ class SystemSpec:
         return self.G * (self.primary.mass + self.secondary.mass)
 
 
-def muq(system: SystemSpec) -> float:
-    """muQ [Pa] of the secondary from Q/k (Meyer+23 §3.2; note §C.3): f G (Q/k) rho^2 R^2."""
-    s = system.secondary
-    qk = system.npa.qk if system.npa.qk is not None else system.tides.qk_secondary
-    f = 1.0 if system.npa.muq_relation == "paper" else 4.0 * math.pi / 19.0
-    return f * system.G * qk * s.density ** 2 * s.radius_eq ** 2
-
-
 def tide_params(system: SystemSpec) -> np.ndarray:
-    """Parameter array of kernels.tides (layout TP_*) for this system."""
-    A, B, t = system.primary, system.secondary, system.tides
-    p = np.zeros(_tides.N_TIDE_PARAMS)
-    p[_tides.TP_K_A] = _tides.tide_coefficient(t.qk_primary, system.G, B.mass, A.radius_eq)
-    p[_tides.TP_K_B] = _tides.tide_coefficient(t.qk_secondary, system.G, A.mass, B.radius_eq)
-    p[_tides.TP_TAU_A] = t.band_tau_s if t.band_tau_s is not None else _tides.band_time(system.G, A.density)
-    p[_tides.TP_TAU_B] = t.band_tau_s if t.band_tau_s is not None else _tides.band_time(system.G, B.density)
-    p[_tides.TP_IZ_A] = max(A.inertia)
-    p[_tides.TP_IZ_B] = max(B.inertia)
-    p[_tides.TP_MEASURE] = (_tides.MEASURE_FULL if t.band_measure == "full" else _tides.MEASURE_PERPENDICULAR)
-    p[_tides.TP_BAND] = (_tides.BAND_JACOBSON_SCHEERES if t.band == "jacobson-scheeres"
-                         else _tides.BAND_NONE)
-    p[_tides.TP_ON_A] = 1.0 if t.enabled_primary else 0.0
-    p[_tides.TP_ON_B] = 1.0 if t.enabled_secondary else 0.0
-    p[_tides.TP_MRED] = system.reduced_mass
-    return p
+    """Parameter array of kernels.tides (layout TP_*) for this system (the tides effect's pack)."""
+    return _effects.tides.pack(system.tides, system)
 
 
 def npa_params(system: SystemSpec) -> np.ndarray:
-    """Parameter array of kernels.npa (layout NP_*) for this system's secondary."""
-    n, s = system.npa, system.secondary
-    p = np.zeros(_npa.N_NPA_PARAMS)
-    p[_npa.NP_ON] = 1.0 if n.enabled else 0.0
-    p[_npa.NP_RATE] = _npa.RATE_SHARMA if n.rate_model == "sharma-relaxation" else _npa.RATE_PRESCRIBED
-    p[_npa.NP_EDOT] = float(n.edot_W)
-    a_long = s.semiaxes[0] if s.semiaxes is not None else s.max_extent
-    p[_npa.NP_COEF] = s.density * a_long ** 2 / (n.shape_factor_D * muq(system))
-    p[_npa.NP_DIR] = _npa.DIR_PAPER if n.direction == "paper" else _npa.DIR_PERPENDICULAR
-    p[_npa.NP_SWITCH] = float(n.switch_ratio)
-    return p
+    """Parameter array of kernels.npa (layout NP_*) for this system's secondary (the NPA effect's pack)."""
+    return _effects.npa.pack(system.npa, system)
 
 
 def _rows(Y) -> np.ndarray:
@@ -263,7 +129,8 @@ class Model:
     args : tuple of float64 arrays passed to both.
     system : the resolved SystemSpec.
     potential_fn : (Y (n,20)) -> V (n,) [J], the model's mutual potential energy.
-    tide_p, npa_p : the shared tidal / NPA parameter arrays (also inside args).
+    effects : the model's EffectSet (mutual_potential/effects: every registered effect, its spec and
+        the packed parameter array ``effects.params``, which is also inside args).
     options : the model options actually used (e.g. sync_x_axis).
     chunk_driver, step_driver : optional cached numba wrappers of kernels.dop853.dop853_chunk /
         initial_step with this model's rhs/guard bound (same arguments minus rhs, guard; see
@@ -277,8 +144,7 @@ class Model:
     args: tuple
     system: SystemSpec
     potential_fn: Callable = field(repr=False)
-    tide_p: np.ndarray = field(repr=False)
-    npa_p: np.ndarray = field(repr=False)
+    effects: Any = field(repr=False)
     options: Mapping = field(default_factory=dict)
     chunk_driver: Any = field(default=None, repr=False)
     step_driver: Any = field(default=None, repr=False)
@@ -294,6 +160,32 @@ class Model:
     info: "ModelInfo | None" = field(default=None, repr=False)
 
     @property
+    def effect_p(self) -> np.ndarray:
+        """The packed parameter array of every effect (kernels/effect_chain.py layout)."""
+        return self.effects.params
+
+    @property
+    def tide_p(self) -> np.ndarray:
+        """The tidal parameter block (kernels.tides layout TP_*), a view into :attr:`effect_p`."""
+        return self.effects.block(self.effects.params, "tides")
+
+    @property
+    def npa_p(self) -> np.ndarray:
+        """The NPA parameter block (kernels.npa layout NP_*), a view into :attr:`effect_p`."""
+        return self.effects.block(self.effects.params, "npa")
+
+    def effect_power(self, Y) -> Dict[str, np.ndarray]:
+        """Power dE/dt [W] of every effect at each sample row (n, 20): {power column: (n,)}
+        (compiled: kernels.effect_chain.effects_power_rows over the model's chain)."""
+        from .effects.chain import power_rows
+
+        Y = _rows(Y)
+        s = self.system
+        P = power_rows(self.effects.chain)(self.effects.params, Y, np.array(s.secondary.inertia, float),
+                                           float(s.reduced_mass))
+        return {c: P[:, j].copy() for j, c in enumerate(self.effects.power_columns)}
+
+    @property
     def sync_sign(self) -> float:
         return 1.0 if self.options.get("sync_x_axis", "to-primary") == "to-primary" else -1.0
 
@@ -302,7 +194,8 @@ class Model:
         return np.asarray(self.potential_fn(_rows(Y)), dtype=np.float64)
 
     def diagnostics(self, t, Y) -> Dict[str, np.ndarray]:
-        """All output columns of DESIGN.md "Output contract" (t_s first), SI, for samples Y (n, 20)."""
+        """All output columns of DESIGN.md "Output contract" (t_s first), SI, for samples Y (n, 20),
+        then one power column per effect (:meth:`effect_power`)."""
         Y = _rows(Y)
         t = np.asarray(t, dtype=np.float64).reshape(-1)
         if t.shape[0] != Y.shape[0]:
@@ -315,6 +208,7 @@ class Model:
         cols = {"t_s": t.copy()}
         for i, name in enumerate(DIAG_COLUMNS):
             cols[name] = out[:, i].copy()
+        cols.update(self.effect_power(Y))
         return cols
 
     def energy(self, y) -> float:

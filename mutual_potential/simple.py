@@ -21,8 +21,10 @@ from .kernels import simple_bframe as _sb
 from .kernels import simple_driver as _simple_driver
 from .kernels.simple_rhs import (N_SYS_PARAMS, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL,
                                  simple_guard, simple_potential, simple_rhs)
-from .models import (InternalForm, Model, ModelInfo, SpecError, SystemSpec, _check_sync, _choice,
-                     npa_params, register_model, tide_params)
+from .effects import effect_set
+from .effects.chain import bind_rhs, generic_drivers
+from .kernels.simple_rhs import simple_rhs_with
+from .models import InternalForm, Model, ModelInfo, SpecError, SystemSpec, _check_sync, _choice, register_model
 from .state import N_STATE
 
 __all__ = ["SIMPLE_FORMULATIONS", "INFO"]
@@ -69,22 +71,24 @@ def _build_simple(system: SystemSpec, **options) -> Model:
     sp[SP_IA:SP_IA + 3] = A.inertia
     sp[SP_IB:SP_IB + 3] = B.inertia
     sp[SP_RCOLL] = A.radius_eq + B.max_extent
-    tp = tide_params(system)
-    npp = npa_params(system)
-    args = (sp, tp, npp)
+    es = effect_set(system)
+    args = (sp, es.params)
     internal = None
     if form == "secondary-frame":
         if not (A.inertia[0] == A.inertia[1] == A.inertia[2]):
             raise SpecError("formulation 'secondary-frame' needs an isotropic primary (equal moments), "
                             f"got {A.inertia!r}")
-        internal = _secondary_frame_form()
-    return Model(name="simple", rhs=simple_rhs, guard=simple_guard, args=args, system=system,
-                 potential_fn=lambda Y: simple_potential(Y, args), tide_p=tp, npa_p=npp,
-                 options=used, chunk_driver=_simple_driver.simple_chunk,
-                 step_driver=_simple_driver.simple_initial_step, internal=internal)
+        internal = _secondary_frame_form(es)
+    if es.builtin:   # cached right-hand side and drivers (kernels/simple_driver.py)
+        rhs, chunk, step = simple_rhs, _simple_driver.simple_chunk, _simple_driver.simple_initial_step
+    else:            # an effect registered from outside: uncached closures (effects/chain.py)
+        rhs, chunk, step = bind_rhs(simple_rhs_with, es.chain), None, None
+    return Model(name="simple", rhs=rhs, guard=simple_guard, args=args, system=system,
+                 potential_fn=lambda Y: simple_potential(Y, args), effects=es,
+                 options=used, chunk_driver=chunk, step_driver=step, internal=internal)
 
 
-def _secondary_frame_form() -> InternalForm:
+def _secondary_frame_form(es) -> InternalForm:
     """InternalForm of kernels/simple_bframe.py. The primary's attitude QA is constant in the simple
     model; from_internal takes it from the reference common state ``y_ref`` (the state the run
     started from, carried in IntegratorState.y), so it is reproduced bit for bit."""
@@ -106,7 +110,11 @@ def _secondary_frame_form() -> InternalForm:
         _sb.bframe_scale(np.ascontiguousarray(sc, dtype=np.float64), out)
         return out
 
-    return InternalForm(name="secondary-frame", n=_sb.N_INTERNAL, rhs=_sb.bframe_rhs,
-                        guard=_sb.bframe_guard, chunk_driver=_bframe_driver.bframe_chunk,
-                        step_driver=_bframe_driver.bframe_initial_step, to_internal=to_internal,
+    if es.builtin:
+        rhs, chunk, step = _sb.bframe_rhs, _bframe_driver.bframe_chunk, _bframe_driver.bframe_initial_step
+    else:
+        rhs = bind_rhs(_sb.bframe_rhs_with, es.chain)
+        chunk, step = generic_drivers(rhs, _sb.bframe_guard, _sb.bframe_tide_event)
+    return InternalForm(name="secondary-frame", n=_sb.N_INTERNAL, rhs=rhs,
+                        guard=_sb.bframe_guard, chunk_driver=chunk, step_driver=step, to_internal=to_internal,
                         from_internal=from_internal, scale=scale)

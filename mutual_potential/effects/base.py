@@ -43,8 +43,9 @@ class Effect:
     conservative : True if the effect conserves the total mechanical energy (then its power column
         is zero up to rounding); False for dissipation.
     power_column, power_description : output column of the effect's power dE/dt [W].
-    config : frozen dataclass of the effect's ``[dissipation]`` keys with their defaults (None: the
-        effect has no scenario keys; it is then switched on through ``SystemSpec.effects``).
+    config : frozen dataclass of the effect's ``[dissipation]`` keys with their defaults, its first
+        field the effect's on/off switch (None: the effect has no scenario keys; it is then switched
+        on through ``SystemSpec.effects``).
     from_config : ``from_config(dissipation, on) -> spec`` (``on``: the run's global dissipation
         switch); reads the keys of ``config`` from the composed ``[dissipation]`` section.
     config_keys : spec field -> ``[dissipation]`` key, for error messages (``"tides.band"`` ->

@@ -1,8 +1,9 @@
 """Right-hand sides, drivers and power columns over an effect chain that is not the built-in one.
 
-A model's compiled right-hand side is written once as ``body(chain, t, y, args, out)``
-(``inline="always"``; e.g. kernels.simple_rhs.simple_rhs_with). With the built-in effects the model
-uses its cached wrapper, which passes the global kernels.effect_chain.BUILTIN_KERNELS. With an
+A model's compiled right-hand side is written once as ``body(esum, t, y, args, out)``
+(``inline="always"``; e.g. kernels.simple_rhs.simple_rhs_with), ``esum`` being the compiled sum of
+the effects (kernels.effect_chain.make_effects_sum). With the built-in effects the model uses its
+cached wrapper, which passes kernels.effect_chain.builtin_sum. With an
 effect registered from outside the package the chain is only known at model-build time, so this
 module binds it in a closure (:func:`bind_rhs`) and drives the closure with the generic DOP853
 kernels (:func:`generic_drivers`). numba caches neither a closure over a tuple of dispatchers nor a
@@ -12,7 +13,6 @@ life of the process.
 """
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from ..kernels import dop853 as _dop
@@ -22,30 +22,31 @@ _BOUND: dict = {}
 
 
 def bind_rhs(body, chain):
-    """``rhs(t, y, args, out) = body(chain, t, y, args, out)`` compiled for this chain."""
+    """``rhs(t, y, args, out) = body(esum, t, y, args, out)`` compiled with ``esum`` the effect sum
+    of this chain (kernels.effect_chain.make_effects_sum)."""
     key = ("rhs", body, chain)
     if key not in _BOUND:
+        esum = _ec.make_effects_sum(chain)
+
         @njit
         def rhs(t, y, args, out):
-            body(chain, t, y, args, out)
+            body(esum, t, y, args, out)
         _BOUND[key] = rhs
     return _BOUND[key]
 
 
 def power_rows(chain):
     """``f(ep, Y, IB, m) -> (n, len(chain))`` power [W] of every effect at every sample
-    (kernels.effect_chain.effects_power_rows) for this chain."""
+    (kernels.effect_chain.make_power_rows) for this chain."""
     if chain == _ec.BUILTIN_KERNELS:
         return _ec.builtin_power_rows
     key = ("power", chain)
     if key not in _BOUND:
-        k = len(chain)
+        inner = _ec.make_power_rows(chain)
 
         @njit
         def rows(ep, Y, IB, m):
-            out = np.zeros((Y.shape[0], k))
-            _ec.effects_power_rows(chain, ep, Y, IB, m, out)
-            return out
+            return inner(ep, Y, IB, m)
         _BOUND[key] = rows
     return _BOUND[key]
 

@@ -50,67 +50,84 @@ BUILTIN_KERNELS = (_tides.tide_effect, _npa.npa_effect)
 N_CHAIN_OUT = 13
 
 
-@njit(cache=True, inline="always")
-def effects_sum(chain, ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
-                IB1, IB2, IB3, m):
-    """Sum of every kernel of ``chain`` (module docstring protocol) over the packed array ``ep``.
+def make_effects_sum(chain):
+    """The compiled sum of every kernel of ``chain`` (module docstring protocol) over the packed
+    array ``ep``: ``esum(ep, rx, ..., m) -> (GA_C, GB_C, GB_body, acc_C, P)`` (inline="always").
 
-    Returns the summed (GA_C, GB_C, GB_body, acc_C, P). The sums start at 0.0 and add the effects in
-    chain order, so a single active effect's terms pass through exactly (0.0 + x = x)."""
-    GAx = GAy = GAz = 0.0
-    GBx = GBy = GBz = 0.0
-    Gbx = Gby = Gbz = 0.0
-    ax = ay = az = 0.0
-    P = 0.0
-    o = 0
-    for k in literal_unroll(chain):
-        n = int(ep[o])
-        r = k(ep, o + 1, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
-              IB1, IB2, IB3, m)
-        GAx += r[0]
-        GAy += r[1]
-        GAz += r[2]
-        GBx += r[3]
-        GBy += r[4]
-        GBz += r[5]
-        Gbx += r[6]
-        Gby += r[7]
-        Gbz += r[8]
-        ax += r[9]
-        ay += r[10]
-        az += r[11]
-        P += r[12]
-        o += n + 1
-    return GAx, GAy, GAz, GBx, GBy, GBz, Gbx, Gby, Gbz, ax, ay, az, P
+    The sums start at 0.0 and add the effects in chain order, so a single active effect's terms
+    pass through exactly (0.0 + x = x). The chain is a constant of the function (literal_unroll over
+    a tuple of dispatchers: each kernel keeps its own type and is called directly)."""
 
-
-@njit(cache=True, inline="always")
-def effects_power_rows(chain, ep, Y, IB, m, out):
-    """Power ``dE/dt`` [W] of every effect of ``chain`` at each sample: ``out[k, j]`` for sample row
-    ``Y[k]`` (common state, mutual_potential/state.py) and the j-th effect; vectors passed in N
-    (C = N, quaternions normalised), IB (3,) the secondary's principal moments [kg m^2], m [kg]."""
-    for k in range(Y.shape[0]):
-        y = Y[k]
-        na = 1.0 / math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-        nb = 1.0 / math.sqrt(y[13] * y[13] + y[14] * y[14] + y[15] * y[15] + y[16] * y[16])
-        RA = dcm_from_quat_s(y[6] * na, y[7] * na, y[8] * na, y[9] * na)
-        RB = dcm_from_quat_s(y[13] * nb, y[14] * nb, y[15] * nb, y[16] * nb)
-        wax, way, waz = mv_s(RA, y[10], y[11], y[12])
-        wbx, wby, wbz = mv_s(RB, y[17], y[18], y[19])
+    @njit(inline="always")
+    def esum(ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
+             IB1, IB2, IB3, m):
+        GAx = GAy = GAz = 0.0
+        GBx = GBy = GBz = 0.0
+        Gbx = Gby = Gbz = 0.0
+        ax = ay = az = 0.0
+        P = 0.0
         o = 0
-        j = 0
-        for kern in literal_unroll(chain):
+        for k in literal_unroll(chain):
             n = int(ep[o])
-            r = kern(ep, o + 1, y[0], y[1], y[2], y[3], y[4], y[5], wax, way, waz, wbx, wby, wbz,
-                     y[17], y[18], y[19], RB, IB[0], IB[1], IB[2], m)
-            out[k, j] = r[12]
+            r = k(ep, o + 1, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
+                  IB1, IB2, IB3, m)
+            GAx += r[0]
+            GAy += r[1]
+            GAz += r[2]
+            GBx += r[3]
+            GBy += r[4]
+            GBz += r[5]
+            Gbx += r[6]
+            Gby += r[7]
+            Gbz += r[8]
+            ax += r[9]
+            ay += r[10]
+            az += r[11]
+            P += r[12]
             o += n + 1
-            j += 1
+        return GAx, GAy, GAz, GBx, GBy, GBz, Gbx, Gby, Gbz, ax, ay, az, P
+
+    return esum
+
+
+def make_power_rows(chain):
+    """``rows(ep, Y, IB, m) -> (n, len(chain))``: the power ``dE/dt`` [W] of every effect of
+    ``chain`` at each sample row ``Y[k]`` (common state, mutual_potential/state.py), vectors passed
+    in N (C = N, quaternions normalised); IB (3,) the secondary's principal moments [kg m^2], m the
+    reduced mass [kg]."""
+    ncol = len(chain)
+
+    @njit(inline="always")
+    def rows(ep, Y, IB, m):
+        out = np.zeros((Y.shape[0], ncol))
+        for k in range(Y.shape[0]):
+            y = Y[k]
+            na = 1.0 / math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
+            nb = 1.0 / math.sqrt(y[13] * y[13] + y[14] * y[14] + y[15] * y[15] + y[16] * y[16])
+            RA = dcm_from_quat_s(y[6] * na, y[7] * na, y[8] * na, y[9] * na)
+            RB = dcm_from_quat_s(y[13] * nb, y[14] * nb, y[15] * nb, y[16] * nb)
+            wax, way, waz = mv_s(RA, y[10], y[11], y[12])
+            wbx, wby, wbz = mv_s(RB, y[17], y[18], y[19])
+            o = 0
+            j = 0
+            for kern in literal_unroll(chain):
+                n = int(ep[o])
+                r = kern(ep, o + 1, y[0], y[1], y[2], y[3], y[4], y[5], wax, way, waz, wbx, wby, wbz,
+                         y[17], y[18], y[19], RB, IB[0], IB[1], IB[2], m)
+                out[k, j] = r[12]
+                o += n + 1
+                j += 1
+        return out
+
+    return rows
+
+
+#: The sum over the built-in effects (inlined into the cached right-hand sides).
+builtin_sum = make_effects_sum(BUILTIN_KERNELS)
+_builtin_rows = make_power_rows(BUILTIN_KERNELS)
 
 
 @njit(cache=True)
 def builtin_power_rows(ep, Y, IB, m):
-    """:func:`effects_power_rows` of :data:`BUILTIN_KERNELS` -> (n, len(BUILTIN_KERNELS)) [W]."""
-    out = np.zeros((Y.shape[0], len(BUILTIN_KERNELS)))
-    effects_power_rows(BUILTIN_KERNELS, ep, Y, IB, m, out)
-    return out
+    """Power [W] of the built-in effects at every sample, (n, len(BUILTIN_KERNELS)) (cached)."""
+    return _builtin_rows(ep, Y, IB, m)

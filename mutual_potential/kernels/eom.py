@@ -14,28 +14,28 @@ State (mutual_potential/state.py): ``R``, ``V`` in N; ``QA``, ``WA`` (A body); `
 * attitudes: ``q' = 1/2 q (x) (0, w)`` for both bodies (quaternions normalised by the caller).
 
 ``Gamma_A``, ``Gamma_B``, ``Gamma_b`` and ``a_eff`` are the sums over every registered effect
-(kernels/effect_chain.py: one packed parameter array ``ep``, one tuple of kernels ``chain``), summed
+(kernels/effect_chain.py: one packed parameter array ``ep``, one compiled sum ``esum``), summed
 in the inertial frame and rotated once, so adding an effect changes nothing here.
 """
 import math
 
 from numba import njit
 
-from .effect_chain import effects_sum
+
 from .frames import cross_s, dcm_from_quat_s, mtv_s, mv_s, quat_deriv_s
 from .rigid import euler_s
 
 
 @njit(cache=True, inline="always")
-def assemble_rhs_s(y, qa, qb, RA, RB, F, MA, MB, m, IA, IB, ep, chain, out):
+def assemble_rhs_s(y, qa, qb, RA, RB, F, MA, MB, m, IA, IB, ep, esum, out):
     """Write dy/dt (20,) into ``out``.
 
     y: state (20,); qa, qb: the *normalised* quaternions (w, x, y, z) of A and B; RA, RB: their
     body -> N DCMs as row-major 9-tuples; F = (fx, fy, fz): gravitational force on B [N], N
     components; MA: gravitational torque on A [N m], A body components; MB: on B [N m], B body
     components; m: reduced mass [kg]; IA, IB: principal moments (3-tuples) [kg m^2]; ep: the packed
-    effect parameters and chain: the tuple of effect kernels (kernels/effect_chain.py), evaluated
-    with C = N.
+    effect parameters and esum: their compiled sum (kernels.effect_chain.make_effects_sum),
+    evaluated with C = N.
     """
     aw, ax, ay, az = qa
     bw, bx, by, bz = qb
@@ -51,8 +51,8 @@ def assemble_rhs_s(y, qa, qb, RA, RB, F, MA, MB, m, IA, IB, ep, chain, out):
     # every registered effect, inertial components of every vector (C = N; note §B.2)
     waNx, waNy, waNz = mv_s(RA, wax, way, waz)
     wbNx, wbNy, wbNz = mv_s(RB, wbx, wby, wbz)
-    GAx, GAy, GAz, GBx, GBy, GBz, Nx, Ny, Nz, tgx, tgy, tgz, _ = effects_sum(
-        chain, ep, rx, ry, rz, vx, vy, vz, waNx, waNy, waNz, wbNx, wbNy, wbNz, wbx, wby, wbz, RB,
+    GAx, GAy, GAz, GBx, GBy, GBz, Nx, Ny, Nz, tgx, tgy, tgz, _ = esum(
+        ep, rx, ry, rz, vx, vy, vz, waNx, waNy, waNz, wbNx, wbNy, wbNz, wbx, wby, wbz, RB,
         IB1, IB2, IB3, m)
     GAbx, GAby, GAbz = mtv_s(RA, GAx, GAy, GAz)
     GBbx, GBby, GBbz = mtv_s(RB, GBx, GBy, GBz)
@@ -87,7 +87,7 @@ _IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 
 @njit(cache=True, inline="always")
-def assemble_bframe_rhs_s(z, F, MB, m, IA, IB, ep, chain, out):
+def assemble_bframe_rhs_s(z, F, MB, m, IA, IB, ep, esum, out):
     """dz/dt (16,) of the secondary-frame form of a model with an isotropic primary into ``out``.
 
     Secondary-frame state (kernels/simple_bframe.py; the paper's formulation, Meyer+23 §3.4, plus the
@@ -96,8 +96,8 @@ def assemble_bframe_rhs_s(z, F, MB, m, IA, IB, ep, chain, out):
     ``wB`` the secondary's spin (B components) and ``qB`` its attitude (B -> N).
     F = (fx, fy, fz): gravitational force on B [N], B components; MB: gravitational torque on B
     [N m], B components; m: reduced mass [kg]; IA: the primary's (isotropic) moment [kg m^2];
-    IB: principal moments of B (3-tuple) [kg m^2]; ep, chain: the packed effect parameters and the
-    effect kernels (kernels/effect_chain.py), evaluated with C = B.
+    IB: principal moments of B (3-tuple) [kg m^2]; ep, esum: the packed effect parameters and their
+    compiled sum (kernels.effect_chain.make_effects_sum), evaluated with C = B.
 
     With the frame B rotating at wB, the inertial derivative of a vector x seen in B components is
     ``dx/dt|_B = dx/dt|_N - wB x x``. Hence (the same physics as :func:`assemble_rhs_s`):
@@ -122,8 +122,8 @@ def assemble_bframe_rhs_s(z, F, MB, m, IA, IB, ep, chain, out):
     nb = 1.0 / math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
     RB = dcm_from_quat_s(bw * nb, bx * nb, by * nb, bz * nb)
     wax, way, waz = mtv_s(RB, z[6], z[7], z[8])
-    GAx, GAy, GAz, GBx, GBy, GBz, Nx, Ny, Nz, tgx, tgy, tgz, _ = effects_sum(
-        chain, ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbx, wby, wbz, _IDENTITY,
+    GAx, GAy, GAz, GBx, GBy, GBz, Nx, Ny, Nz, tgx, tgy, tgz, _ = esum(
+        ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbx, wby, wbz, _IDENTITY,
         IB1, IB2, IB3, m)
     cx, cy, cz = cross_s(wbx, wby, wbz, rx, ry, rz)
     out[0] = vx - cx

@@ -131,29 +131,29 @@ def gravity_state_frames(y, dVdR_A, MB_A, MA_A, F_N, MA_body, MB_body):
 
 
 @njit(cache=True, inline="always")
-def _to_eom(chain, y, q, RA, RB, g, sp, ep, out):
+def _to_eom(esum, y, q, RA, RB, g, sp, ep, out):
     """Hand the state-frame gravity ``g`` (the 9-tuple of :func:`gravity_state_frames_s`) and the unit
     quaternions ``q`` (8-tuple, A then B) to kernels.eom.assemble_rhs_s."""
     assemble_rhs_s(y, (q[0], q[1], q[2], q[3]), (q[4], q[5], q[6], q[7]), RA, RB, (g[0], g[1], g[2]),
                    (g[3], g[4], g[5]), (g[6], g[7], g[8]), sp[HP_MRED],
                    (sp[HP_IA], sp[HP_IA + 1], sp[HP_IA + 2]), (sp[HP_IB], sp[HP_IB + 1], sp[HP_IB + 2]),
-                   ep, chain, out)
+                   ep, esum, out)
 
 
 @njit(cache=True, inline="always")
-def hifi_assemble_with(chain, y, dVdR_A, MB_A, MA_A, sp, ep, out):
+def hifi_assemble_with(esum, y, dVdR_A, MB_A, MA_A, sp, ep, out):
     """dy/dt (20,) into ``out`` from the state ``y`` and the gravity outputs in A components
     (``dV/dR_A`` [N], ``M_B``, ``M_A`` [N m]; kernels.mutual conventions): the gravity is converted to
     the state's frames and handed to the shared equations of motion (kernels.eom), which add every
-    effect of ``chain`` (packed parameters ``ep``; kernels/effect_chain.py). See the module docstring."""
+    effect (their compiled sum ``esum`` over the packed parameters ``ep``; kernels/effect_chain.py). See the module docstring."""
     q = _unit_quats(y)
     RA = dcm_from_quat_s(q[0], q[1], q[2], q[3])
     RB = dcm_from_quat_s(q[4], q[5], q[6], q[7])
-    _to_eom(chain, y, q, RA, RB, gravity_state_frames_s(RA, RB, dVdR_A, MB_A, MA_A), sp, ep, out)
+    _to_eom(esum, y, q, RA, RB, gravity_state_frames_s(RA, RB, dVdR_A, MB_A, MA_A), sp, ep, out)
 
 
 @njit(cache=True, inline="always")
-def hifi_assemble_ws_with(chain, y, ws, sp, ep, out):
+def hifi_assemble_ws_with(esum, y, ws, sp, ep, out):
     """:func:`hifi_assemble_with` with the gravity outputs read from the flat array ``ws`` of
     kernels.mutual_fused (``W_DVDR``, ``W_MB``, ``W_MA``)."""
     q = _unit_quats(y)
@@ -161,7 +161,7 @@ def hifi_assemble_ws_with(chain, y, ws, sp, ep, out):
     RB = dcm_from_quat_s(q[4], q[5], q[6], q[7])
     g = _state_frames_s(RA, RB, ws[W_DVDR], ws[W_DVDR + 1], ws[W_DVDR + 2], ws[W_MB], ws[W_MB + 1],
                         ws[W_MB + 2], ws[W_MA], ws[W_MA + 1], ws[W_MA + 2])
-    _to_eom(chain, y, q, RA, RB, g, sp, ep, out)
+    _to_eom(esum, y, q, RA, RB, g, sp, ep, out)
 
 
 @njit(cache=True)

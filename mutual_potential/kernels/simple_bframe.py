@@ -54,21 +54,21 @@ N_INTERNAL = 16
 
 
 @njit(cache=True, inline="always")
-def bframe_rhs_with(chain, t, z, args, out):
-    """dz/dt (16,) of the secondary-frame form into out with the effect kernels ``chain``
+def bframe_rhs_with(esum, t, z, args, out):
+    """dz/dt (16,) of the secondary-frame form into out with the compiled effect sum ``esum`` (kernels.effect_chain.make_effects_sum)
     (kernels/effect_chain.py). t [s] (unused: autonomous)."""
     sp = args[0]
     rx, ry, rz = z[0], z[1], z[2]
     _, gx, gy, gz, Mx, My, Mz = maccullagh_s(-rx, -ry, -rz, sp[SP_MUA], sp[SP_MB],
                                              sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2])
     assemble_bframe_rhs_s(z, (gx, gy, gz), (Mx, My, Mz), sp[SP_MRED], sp[SP_IA],
-                          (sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2]), args[1], chain, out)
+                          (sp[SP_IB], sp[SP_IB + 1], sp[SP_IB + 2]), args[1], esum, out)
 
 
 @njit(cache=True)
 def bframe_rhs(t, z, args, out):
     """dz/dt (16,) of the secondary-frame form with the built-in effects (cached)."""
-    bframe_rhs_with(_ec.BUILTIN_KERNELS, t, z, args, out)
+    bframe_rhs_with(_ec.builtin_sum, t, z, args, out)
 
 
 @njit(cache=True)

@@ -47,8 +47,8 @@ GUARD_COLLISION = 10
 
 
 @njit(cache=True, inline="always")
-def simple_rhs_with(chain, t, y, args, out):
-    """dy/dt of the simple model into out (20,) with the effect kernels ``chain``
+def simple_rhs_with(esum, t, y, args, out):
+    """dy/dt of the simple model into out (20,) with the compiled effect sum ``esum`` (kernels.effect_chain.make_effects_sum)
     (kernels/effect_chain.py). t [s] (unused: autonomous), y: state (state.py)."""
     sp = args[0]
     muA = sp[SP_MUA]
@@ -67,7 +67,7 @@ def simple_rhs_with(chain, t, y, args, out):
     F = mv_s(RB, gx, gy, gz)                                # -dV/dR in N
     # the sphere feels no gravitational torque; the effects and rigid-body terms are shared
     assemble_rhs_s(y, qa, qb, RA, RB, F, (0.0, 0.0, 0.0), (Mx, My, Mz), sp[SP_MRED],
-                   (sp[SP_IA], sp[SP_IA + 1], sp[SP_IA + 2]), IB, args[1], chain, out)
+                   (sp[SP_IA], sp[SP_IA + 1], sp[SP_IA + 2]), IB, args[1], esum, out)
     # isotropic primary in its non-rotating principal frame (module docstring): QA is constant
     out[6] = 0.0
     out[7] = 0.0
@@ -78,7 +78,7 @@ def simple_rhs_with(chain, t, y, args, out):
 @njit(cache=True)
 def simple_rhs(t, y, args, out):
     """dy/dt of the simple model into out (20,) with the built-in effects (cached)."""
-    simple_rhs_with(_ec.BUILTIN_KERNELS, t, y, args, out)
+    simple_rhs_with(_ec.builtin_sum, t, y, args, out)
 
 
 @njit(cache=True)
