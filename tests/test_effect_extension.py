@@ -1,0 +1,155 @@
+"""An effect added from outside the package (tests/_extra_effect.py: spin drag on the primary,
+Gamma_A = -c wA, P = -c |wA|^2) runs in both models without touching any package file
+(DESIGN.md "Adding an effect").
+
+Checks, for the simple model (inertial form) and the hifi model, with the tides on and NPA off:
+
+* energy: E(t) - E(0) = int_0^t sum_j P_j dt over the compiled power columns of every effect;
+* angular momentum: the tides conserve H exactly (note §B.4) and the drag is an external torque on
+  A, so H(t) - H(0) = int_0^t Gamma_A dt with Gamma_A = -c R(QA) wA (N components);
+* the other effects' power columns are untouched: power_tides_W is the tidal kernel's power at the
+  sampled states, power_npa_W is exactly 0 (NPA off);
+* with the effect registered but switched off, the run is bit-identical to a run without it.
+
+Tolerances (set before looking at the results). The integrals are trapezoid sums over the samples;
+their quadrature error is estimated by Richardson's rule from the same sum over every second sample
+(trapezoid error ~ h^2, so err_h ~ |W_h - W_2h| / 3; we allow 3x that estimate). The integration
+error is measured, not guessed: the same model and tolerances with every effect off conserve E and
+H up to dE_cons, dH_cons (the integrator's error over this trajectory length); we allow 10x that.
+Rounding of E (a sum of terms up to ~1e10 J) adds 1e-13 |E| at most, the same for H.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from fidelity.setup import equilibrium_state
+from mutual_potential import bodies, effects, integrate, models
+from mutual_potential.kernels import tides as ktd
+from mutual_potential.kernels.frames import quat_to_dcm
+
+from _extra_effect import EFFECT, SpinDragSpec
+
+G = 6.674e-11
+DAY = 86400.0
+# 5-min samples over two days (576 intervals, even). The fastest variation of the powers is the hifi
+# primary's spin-orbit exchange through its figure (half the 2.8-h synodic period of its 2.26-h spin):
+# ~17 samples per period, so the trapezoid sums are in their h^2 regime at h and at 2h (Richardson).
+T = np.linspace(0.0, 2 * DAY, 577)
+RTOL = ATOL = 1e-12
+
+
+@pytest.fixture
+def drag_registered():
+    effects.register_effect(EFFECT)
+    try:
+        yield EFFECT
+    finally:
+        effects.unregister_effect(EFFECT.name)
+
+
+def _system(model, tides=True, drag=None):
+    A = bodies.sphere(390.0, 2200.0) if model == "simple" else bodies.ellipsoid_from_ratios(1.1, 1.05, 390.0, 2200.0)
+    B = bodies.ellipsoid_from_ratios(1.2, 1.1, 82.0, 2200.0)
+    extra = {} if drag is None else {"spin_drag": drag}
+    return models.SystemSpec(G, A, B, models.TideSpec(tides, tides), models.NPASpec(False), order=2,
+                             effects=extra)
+
+
+def _run(model, system):
+    m = models.build_model(model, system)
+    y0 = equilibrium_state(system, 1200.0, 2.26 * 3600.0)
+    y0[3:6] *= 1.001                     # off equilibrium: libration, so the tides do work
+    res = integrate.integrate_chunk(m, integrate.initial_state(m, y0, rtol=RTOL, atol=ATOL), T,
+                                    rtol=RTOL, atol=ATOL)
+    assert res.status == 0, res.message
+    return m, res.Y, m.diagnostics(T, res.Y)
+
+
+def _cumtrapz(t, f):
+    dt = np.diff(t).reshape((-1,) + (1,) * (f.ndim - 1))
+    return np.concatenate([np.zeros((1,) + f.shape[1:]), np.cumsum(0.5 * (f[1:] + f[:-1]) * dt, axis=0)])
+
+
+def _trapz(t, f):
+    """Cumulative trapezoid integral of f (n, ...) over t at the even samples t[::2], and Richardson's
+    error estimate |W_h - W_2h| / 3 there (the same sum over every second sample)."""
+    W = _cumtrapz(t, f)[::2]
+    return W, np.abs(W - _cumtrapz(t[::2], f[::2])) / 3.0
+
+
+def _H(d):
+    return np.column_stack([d["Hx"], d["Hy"], d["Hz"]])
+
+
+@pytest.mark.parametrize("model", ["simple", "hifi"])
+def test_extra_effect_energy_momentum_and_bit_identity(model, drag_registered):
+    # conservative reference (every effect off): the integrator's own E and H error on this trajectory
+    effects.unregister_effect(EFFECT.name)
+    try:
+        _, _, dc = _run(model, _system(model, tides=False))
+        _, Y_plain, _ = _run(model, _system(model))                  # tides on, drag not registered
+    finally:
+        effects.register_effect(EFFECT)
+    dE_cons = np.max(np.abs(dc["energy_total_J"] - dc["energy_total_J"][0]))
+    dH_cons = np.max(np.linalg.norm(_H(dc) - _H(dc)[0], axis=1))
+
+    # registered, switched off: bit-identical to the run without it
+    m_off, Y_off, d_off = _run(model, _system(model, drag=SpinDragSpec(enabled=False, c=1e9)))
+    assert np.array_equal(Y_off, Y_plain)
+    assert np.all(d_off["power_spin_drag_W"] == 0.0)
+
+    # registered and on: spin-down time I_A / c = 100 days (4 % of the primary's spin energy in 2 days)
+    IA = max(_system(model).primary.inertia)
+    c = IA / (100 * DAY)
+    m, Y, d = _run(model, _system(model, drag=SpinDragSpec(enabled=True, c=c)))
+    assert m.effects.names == ("tides", "npa", "spin_drag") and not m.effects.builtin
+
+    # power columns: the drag's is -c |wA|^2; the tides' is the tidal kernel's at these states; NPA off
+    wA = np.column_stack([d["wA_x"], d["wA_y"], d["wA_z"]])
+    assert np.allclose(d["power_spin_drag_W"], -c * np.sum(wA ** 2, axis=1), rtol=1e-14, atol=0.0)
+    RA = [quat_to_dcm(Y[k, 6:10]) for k in range(T.size)]
+    RB = [quat_to_dcm(Y[k, 13:17]) for k in range(T.size)]
+    P_tide = np.array([ktd.tidal_power(Y[k, 0:3], Y[k, 3:6], RA[k] @ Y[k, 10:13], RB[k] @ Y[k, 17:20], m.tide_p)
+                       for k in range(T.size)])
+    # same kernel at the same states; the rotation of the spins to N is done in another order (1e-14)
+    assert np.allclose(d["power_tides_W"], P_tide, rtol=1e-12, atol=0.0) and np.any(P_tide < 0.0)
+    assert np.all(d["power_npa_W"] == 0.0)
+
+    # energy: E(t) - E(0) = int sum_j P_j dt
+    E = d["energy_total_J"]
+    P = d["power_tides_W"] + d["power_npa_W"] + d["power_spin_drag_W"]
+    W, qerr = _trapz(T, P)
+    tol_E = 10 * dE_cons + 3 * qerr + 1e-13 * np.max(np.abs(E))
+    resid_E = np.abs((E[::2] - E[0]) - W)
+    k = int(np.argmax(resid_E / tol_E))
+    print(f"{model}: dE = {E[-1] - E[0]:.6e} J, int P = {W[-1]:.6e} J, worst residual {resid_E[k]:.3e} J "
+          f"vs tolerance {tol_E[k]:.3e} J (dE_cons {dE_cons:.3e}, quadrature {qerr[k]:.3e})")
+    assert np.all(resid_E <= tol_E)
+    assert abs(E[-1] - E[0]) > 1e4 * np.max(tol_E)    # the drag's work is resolved, not noise
+
+    # angular momentum: H(t) - H(0) = int Gamma_A dt, Gamma_A = -c wA (N components)
+    GA = np.array([-c * (RA[k] @ Y[k, 10:13]) for k in range(T.size)])
+    WH, qH = _trapz(T, GA)
+    H = _H(d)
+    tol_H = 10 * dH_cons + 3 * np.linalg.norm(qH, axis=1) + 1e-13 * np.max(np.linalg.norm(H, axis=1))
+    resid_H = np.linalg.norm((H[::2] - H[0]) - WH, axis=1)
+    k = int(np.argmax(resid_H / tol_H))
+    print(f"{model}: |dH| = {np.linalg.norm(H[-1] - H[0]):.6e} kg m^2/s, worst residual {resid_H[k]:.3e} "
+          f"vs tolerance {tol_H[k]:.3e} (dH_cons {dH_cons:.3e})")
+    assert np.all(resid_H <= tol_H)
+    assert np.linalg.norm(H[-1] - H[0]) > 1e4 * np.max(tol_H)
+
+
+def test_registry_rejects_duplicates_and_unknown_specs(drag_registered):
+    with pytest.raises(models.SpecError):
+        effects.register_effect(EFFECT)
+    s = _system("simple", drag=SpinDragSpec(True, 1.0))
+    effects.unregister_effect(EFFECT.name)
+    try:
+        with pytest.raises(models.SpecError, match="unregistered"):
+            models.build_model("simple", s)
+    finally:
+        effects.register_effect(EFFECT)
+    with pytest.raises(models.SpecError, match="spin_drag.c"):
+        SpinDragSpec(True, -1.0)
