@@ -153,3 +153,32 @@ def test_registry_rejects_duplicates_and_unknown_specs(drag_registered):
         effects.register_effect(EFFECT)
     with pytest.raises(models.SpecError, match="spin_drag.c"):
         SpinDragSpec(True, -1.0)
+
+
+@pytest.mark.slow   # ~50 s under load, nearly all of it compiling the uncached closures and event driver
+def test_extra_effect_in_the_secondary_frame_form(drag_registered):
+    """The simple model's secondary-frame form (kernels/simple_bframe.py, C = B in the kernel
+    protocol) with the drag on, band events on (generic event driver): the same trajectory as the
+    inertial form. Both integrate one ODE at rtol 1e-12 over two days (each within ~1e-10 of the
+    truth); 1e-8 of each scale leaves margin, while a torque in the wrong frame or a missing
+    term shows up at the drag's size (|wA| changes by 2 % in two days)."""
+    s = _system("simple", drag=SpinDragSpec(enabled=True, c=max(_system("simple").primary.inertia) / (100 * DAY)))
+    y0 = equilibrium_state(s, 1200.0, 2.26 * 3600.0)
+    y0[3:6] *= 1.001
+    t = np.linspace(0.0, 2 * DAY, 9)
+    out = {}
+    for form, events in (("inertial", False), ("secondary-frame", True)):
+        m = models.build_model("simple", s, formulation=form)
+        res = integrate.integrate_chunk(m, integrate.initial_state(m, y0, rtol=RTOL, atol=ATOL), t,
+                                        rtol=RTOL, atol=ATOL, tide_events=events)
+        assert res.status == 0, res.message
+        out[form] = res.Y
+    d = out["secondary-frame"] - out["inertial"]
+    assert np.max(np.abs(d[:, 0:3])) < 1e-8 * 1200.0
+    assert np.max(np.abs(d[:, 10:13])) < 1e-8 * 7.7e-4
+    assert np.max(np.abs(d[:, 17:20])) < 1e-8 * 2e-4
+    wA = np.linalg.norm(out["secondary-frame"][:, 10:13], axis=1)
+    # isotropic primary without gravitational torque: I_A dwA/dt = -c wA + Gamma_tide,A. The tidal
+    # torque on A (K_A / r^6 ~ 0.08 N m) beside the drag (c |wA| ~ 3e6 N m) changes |wA| by ~5e-10
+    # of itself in two days, so |wA| follows exp(-t c / I_A) = exp(-t / 100 d) to well within 1e-8
+    assert np.allclose(wA / wA[0], np.exp(-t / (100 * DAY)), rtol=1e-8, atol=0.0)
