@@ -8,8 +8,9 @@ summary never needs the whole table in memory. The quantities and their definiti
   errors over ``|E_free(0)|`` and the orbital angular momentum ``m |R0 x V0|``; maxima over chunks
   are the maxima over all samples, so the numbers are bit-identical to the one-shot computation;
 * tidal work: trapezoid quadrature ``sum 1/2 (P_k + P_(k+1)) (t_(k+1) - t_k)`` of the sampled tidal
-  power ``P = -sum_i |Gamma_i| |phidot_i,perp|`` (mutual_potential.kernels.tides.tidal_power,
-  evaluated per sample in a compiled loop); the trapezoid between two chunks is added from the
+  power ``P = -sum_i |Gamma_i| |phidot_i,perp|`` (the compiled column ``power_tides_W`` of
+  Model.diagnostics when the table has it, else mutual_potential.kernels.tides.tidal_power evaluated
+  per sample from the state columns); the trapezoid between two chunks is added from the
   carried last sample. Summing per chunk changes only the rounding of the sum (relative ~1e-15);
 * final metrics: last a, e, separation and the libration amplitude max |libration| over the samples
   with ``t >= t_end - 1 yr`` (``t_end`` = time of the last sample): the accumulator keeps the time
@@ -75,8 +76,18 @@ def _f64(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
+#: The tides' compiled power column (mutual_potential/effects: Model.diagnostics, one column per effect).
+TIDAL_POWER_COLUMN = "power_tides_W"
+
+
 def tidal_power_series(table: Mapping[str, np.ndarray], tide_p) -> np.ndarray:
-    """Tidal power P [W] at every sample of ``table`` (output columns), ``tide_p`` = model.tide_p."""
+    """Tidal power P [W] at every sample of ``table`` (output columns), ``tide_p`` = model.tide_p.
+
+    The compiled power column ``power_tides_W`` (the tides effect's kernel, evaluated per sample by
+    Model.diagnostics) when the table carries it; for a table of the output contract without it, the
+    same kernel (kernels.tides.tidal_power) on the state columns."""
+    if TIDAL_POWER_COLUMN in table:
+        return _f64(table[TIDAL_POWER_COLUMN])
     c = lambda *names: np.stack([_f64(table[x]) for x in names])  # noqa: E731
     return _tidal_power_loop(_f64(table["rx_m"]), _f64(table["ry_m"]), _f64(table["rz_m"]),
                              _f64(table["vx_m_s"]), _f64(table["vy_m_s"]), _f64(table["vz_m_s"]),
