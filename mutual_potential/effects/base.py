@@ -79,6 +79,25 @@ class Effect:
         return dataclasses.fields(self.config) if self.config is not None else ()
 
 
+def declare_config(name: str, spec: type, switches: Mapping[str, bool], keys: Mapping[str, str], doc: str):
+    """An effect's ``[dissipation]`` keys from its spec: ``(config dataclass, config_keys)``.
+
+    ``switches``: on/off keys (bool) with their defaults, the first being the effect's switch;
+    ``keys``: ``[dissipation]`` key -> spec field, whose type and default are the spec's (one source
+    of every default). ``config_keys`` maps ``"<name>.<spec field>"`` to the key (error messages)."""
+    sf = {f.name: f for f in dataclasses.fields(spec)}
+    fields = [(k, "bool", field(default=bool(v))) for k, v in switches.items()]
+    fields += [(k, sf[f].type, field(default=sf[f].default)) for k, f in keys.items()]
+    cls = dataclasses.make_dataclass(f"{spec.__name__.removesuffix('Spec')}Config", fields, frozen=True,
+                                     namespace={"__doc__": doc, "__module__": spec.__module__})
+    return cls, {f"{name}.{f}": k for k, f in keys.items()}
+
+
+def spec_values(d, keys: Mapping[str, str]) -> dict:
+    """``{spec field: value of its [dissipation] key in d}`` for the ``keys`` of :func:`declare_config`."""
+    return {f: getattr(d, k) for k, f in keys.items()}
+
+
 def spec_of(system, effect: Effect):
     """The spec of ``effect`` in ``system``: a built-in's field, else ``system.effects[name]``, else
     the effect switched off (``effect.spec()``)."""

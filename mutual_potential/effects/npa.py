@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SpecError, check_choice, check_positive
-from .base import Effect
+from .base import Effect, declare_config, spec_values
 
 NPA_RATE_MODELS = ("sharma-relaxation", "prescribed")
 NPA_DIRECTIONS = ("paper", "perpendicular")
@@ -69,30 +69,23 @@ class NPASpec:
             raise SpecError(f"npa.switch_ratio must be > 1, got {self.switch_ratio!r}", "npa.switch_ratio")
 
 
-@dataclass(frozen=True)
-class NPAConfig:
+#: ``[dissipation]`` key -> NPASpec field (types and defaults are NPASpec's).
+_KEYS = {"npa_rate_model": "rate_model", "npa_D": "shape_factor_D", "npa_muq_relation": "muq_relation",
+         "npa_qk": "qk", "npa_edot_W": "edot_W", "npa_direction": "direction",
+         "npa_switch_ratio": "switch_ratio"}
+NPAConfig, _CONFIG_KEYS = declare_config(
+    "npa", NPASpec, {"npa": True}, _KEYS,
     """The NPA ``[dissipation]`` keys (README "Scenario fields"): ``npa`` (switch),
     ``npa_rate_model`` (``"sharma-relaxation"`` substitute of note §C.2, or ``"prescribed"`` with
     ``npa_edot_W`` [W] <= 0), ``npa_D`` (Sharma et al. 2005 shape factor), ``npa_muq_relation``
     (``"paper"`` f = 1 or ``"murray-dermott"`` f = 4 pi/19, note §C.3), ``npa_qk`` (Q/k for muQ,
     default qk_secondary), ``npa_direction`` (``"paper"`` note §C.4 or ``"perpendicular"``),
-    ``npa_switch_ratio`` (> 1, regularisation of the Hz = 0 singularity)."""
-
-    npa: bool = True
-    npa_rate_model: str = "sharma-relaxation"
-    npa_D: float = 200.0
-    npa_muq_relation: str = "paper"
-    npa_qk: float | None = None
-    npa_edot_W: float = 0.0
-    npa_direction: str = "paper"
-    npa_switch_ratio: float = 10.0
+    ``npa_switch_ratio`` (> 1, regularisation of the Hz = 0 singularity).""")
 
 
 def from_config(d, on: bool = True) -> NPASpec:
-    """NPASpec from the ``[dissipation]`` keys of :class:`NPAConfig` (``on``: global switch)."""
-    return NPASpec(enabled=bool(on and d.npa), rate_model=d.npa_rate_model, shape_factor_D=d.npa_D,
-                   muq_relation=d.npa_muq_relation, qk=d.npa_qk, edot_W=d.npa_edot_W,
-                   direction=d.npa_direction, switch_ratio=d.npa_switch_ratio)
+    """NPASpec from the ``[dissipation]`` keys of :data:`NPAConfig` (``on``: global switch)."""
+    return NPASpec(enabled=bool(on and d.npa), **spec_values(d, _KEYS))
 
 
 def muq(system) -> float:
@@ -123,7 +116,4 @@ EFFECT = Effect(
     name="npa", spec=NPASpec, pack=pack, kernel="mutual_potential.kernels.npa:npa_effect",
     conservative=False, power_column="power_npa_W",
     power_description="NPA damping power dE/dt = w_B . Gamma_NPA (<= 0; note §C.4)",
-    config=NPAConfig, from_config=from_config,
-    config_keys={"npa.rate_model": "npa_rate_model", "npa.muq_relation": "npa_muq_relation",
-                 "npa.direction": "npa_direction", "npa.shape_factor_D": "npa_D", "npa.qk": "npa_qk",
-                 "npa.edot_W": "npa_edot_W", "npa.switch_ratio": "npa_switch_ratio"})
+    config=NPAConfig, from_config=from_config, config_keys=_CONFIG_KEYS)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import check_choice, check_positive
-from .base import Effect
+from .base import Effect, declare_config, spec_values
 
 TIDE_BANDS = ("jacobson-scheeres", "none")
 TIDE_BAND_MEASURES = ("perpendicular", "full")
@@ -57,31 +57,23 @@ class TideSpec:
         return bool(self.enabled_primary or self.enabled_secondary)
 
 
-@dataclass(frozen=True)
-class TideConfig:
+#: ``[dissipation]`` key -> TideSpec field (types and defaults are TideSpec's).
+_KEYS = {"qk_primary": "qk_primary", "qk_secondary": "qk_secondary", "tide_band": "band",
+         "tide_band_tau_s": "band_tau_s", "tide_band_measure": "band_measure"}
+TideConfig, _CONFIG_KEYS = declare_config(
+    "tides", TideSpec, {"tides": True, "tide_primary": True, "tide_secondary": True}, _KEYS,
     """The tides' ``[dissipation]`` keys (README "Scenario fields"): ``tides`` (master switch),
     ``tide_primary`` / ``tide_secondary`` (tide raised on A / B), ``qk_primary``, ``qk_secondary``
     (Q/k, nominal rounded 300 R values 1e5 / 2.5e4, Meyer+23 §3.1, note §B.1), ``tide_band``
     (``"jacobson-scheeres"`` note §B.3 linear band, or ``"none"``: pure sign law),
     ``tide_band_tau_s`` (override of the band time tau [s]), ``tide_band_measure``
-    (``"perpendicular"`` | ``"full"``, kernels/tides.py)."""
-
-    tides: bool = True
-    tide_primary: bool = True
-    tide_secondary: bool = True
-    qk_primary: float = 1.0e5
-    qk_secondary: float = 2.5e4
-    tide_band: str = "jacobson-scheeres"
-    tide_band_tau_s: float | None = None
-    tide_band_measure: str = "perpendicular"
+    (``"perpendicular"`` | ``"full"``, kernels/tides.py).""")
 
 
 def from_config(d, on: bool = True) -> TideSpec:
-    """TideSpec from the ``[dissipation]`` keys of :class:`TideConfig` (``on``: global switch)."""
+    """TideSpec from the ``[dissipation]`` keys of :data:`TideConfig` (``on``: global switch)."""
     return TideSpec(enabled_primary=bool(on and d.tides and d.tide_primary),
-                    enabled_secondary=bool(on and d.tides and d.tide_secondary),
-                    qk_primary=d.qk_primary, qk_secondary=d.qk_secondary, band=d.tide_band,
-                    band_tau_s=d.tide_band_tau_s, band_measure=d.tide_band_measure)
+                    enabled_secondary=bool(on and d.tides and d.tide_secondary), **spec_values(d, _KEYS))
 
 
 def pack(t: TideSpec, system) -> np.ndarray:
@@ -105,11 +97,8 @@ def pack(t: TideSpec, system) -> np.ndarray:
     return p
 
 
-EFFECT = Effect(
-    name="tides", spec=TideSpec, pack=pack, kernel="mutual_potential.kernels.tides:tide_effect",
-    conservative=False, power_column="power_tides_W",
-    power_description="tidal power dE/dt = -sum_i |Gamma_i| |phidot_i,perp| (<= 0; note §B.4)",
-    config=TideConfig, from_config=from_config,
-    config_keys={"tides.qk_primary": "qk_primary", "tides.qk_secondary": "qk_secondary",
-                 "tides.band": "tide_band", "tides.band_tau_s": "tide_band_tau_s",
-                 "tides.band_measure": "tide_band_measure"})
+#: The tides: dissipative (energy), torque-free on the system as a whole (H exact, note §B.4).
+EFFECT = Effect(name="tides", spec=TideSpec, pack=pack, kernel="mutual_potential.kernels.tides:tide_effect",
+                conservative=False, config=TideConfig, from_config=from_config, config_keys=_CONFIG_KEYS,
+                power_column="power_tides_W",
+                power_description="tidal power dE/dt = -sum_i |Gamma_i| |phidot_i,perp| (<= 0; note §B.4)")

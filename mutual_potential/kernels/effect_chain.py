@@ -50,6 +50,16 @@ BUILTIN_KERNELS = (_tides.tide_effect, _npa.npa_effect)
 N_CHAIN_OUT = 13
 
 
+_ZERO13 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True, inline="always")
+def _add13(a, r):
+    """Element-wise sum of two 13-tuples (the accumulated and one effect's outputs)."""
+    return (a[0] + r[0], a[1] + r[1], a[2] + r[2], a[3] + r[3], a[4] + r[4], a[5] + r[5], a[6] + r[6],
+            a[7] + r[7], a[8] + r[8], a[9] + r[9], a[10] + r[10], a[11] + r[11], a[12] + r[12])
+
+
 def make_effects_sum(chain):
     """The compiled sum of every kernel of ``chain`` (module docstring protocol) over the packed
     array ``ep``: ``esum(ep, rx, ..., m) -> (GA_C, GB_C, GB_body, acc_C, P)`` (inline="always").
@@ -61,31 +71,13 @@ def make_effects_sum(chain):
     @njit(inline="always")
     def esum(ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
              IB1, IB2, IB3, m):
-        GAx = GAy = GAz = 0.0
-        GBx = GBy = GBz = 0.0
-        Gbx = Gby = Gbz = 0.0
-        ax = ay = az = 0.0
-        P = 0.0
+        acc = _ZERO13
         o = 0
         for k in literal_unroll(chain):
-            n = int(ep[o])
-            r = k(ep, o + 1, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
-                  IB1, IB2, IB3, m)
-            GAx += r[0]
-            GAy += r[1]
-            GAz += r[2]
-            GBx += r[3]
-            GBy += r[4]
-            GBz += r[5]
-            Gbx += r[6]
-            Gby += r[7]
-            Gbz += r[8]
-            ax += r[9]
-            ay += r[10]
-            az += r[11]
-            P += r[12]
-            o += n + 1
-        return GAx, GAy, GAz, GBx, GBy, GBz, Gbx, Gby, Gbz, ax, ay, az, P
+            acc = _add13(acc, k(ep, o + 1, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz,
+                                wbbx, wbby, wbbz, RB, IB1, IB2, IB3, m))
+            o += int(ep[o]) + 1
+        return acc
 
     return esum
 
