@@ -288,7 +288,7 @@ def _build_hifi(system: SystemSpec, **options) -> Model:
         ft = _fu.build_fused_tables(mg.TA, mg.TB, N)   # cached per body pair
         args = (sp, ep, ft.fi, ft.ff, ft.new_workspace())
         rhs, chunk, step = ((hifi_rhs, hifi_chunk, hifi_initial_step) if es.builtin
-                            else (bind_rhs(hifi_rhs_with, es.chain), None, None))
+                            else (bind_rhs(hifi_rhs_with, es.chain, es.sizes), None, None))
         return Model(name="hifi", rhs=rhs, guard=_hk.hifi_guard, args=args, system=system,
                      potential_fn=lambda Y: hifi_potential(Y, args), effects=es,
                      options=used, chunk_driver=chunk, step_driver=step, lgvi_driver=hifi_lgvi_chunk)
@@ -299,7 +299,7 @@ def _build_hifi(system: SystemSpec, **options) -> Model:
             np.zeros((3, 3)), np.zeros(3), np.zeros((n1, n1, n1)), np.zeros(3), np.zeros(3),
             np.zeros(3), tables.new_workspace())
     rhs, chunk, step = ((hifi_rhs_general, hifi_chunk_general, hifi_initial_step_general) if es.builtin
-                        else (bind_rhs(hifi_rhs_general_with, es.chain), None, None))
+                        else (bind_rhs(hifi_rhs_general_with, es.chain, es.sizes), None, None))
     return Model(name="hifi", rhs=rhs, guard=_hk.hifi_guard, args=args, system=system,
                  potential_fn=lambda Y: hifi_potential_general(Y, args), effects=es,
                  options=used, chunk_driver=chunk, step_driver=step, lgvi_driver=hifi_lgvi_chunk_general)

@@ -181,7 +181,7 @@ class Model:
 
         Y = _rows(Y)
         s = self.system
-        P = power_rows(self.effects.chain)(self.effects.params, Y, np.array(s.secondary.inertia, float),
+        P = power_rows(self.effects.chain, self.effects.sizes)(self.effects.params, Y, np.array(s.secondary.inertia, float),
                                            float(s.reduced_mass))
         return {c: P[:, j].copy() for j, c in enumerate(self.effects.power_columns)}
 

@@ -82,7 +82,7 @@ def _build_simple(system: SystemSpec, **options) -> Model:
     if es.builtin:   # cached right-hand side and drivers (kernels/simple_driver.py)
         rhs, chunk, step = simple_rhs, _simple_driver.simple_chunk, _simple_driver.simple_initial_step
     else:            # an effect registered from outside: uncached closures (effects/chain.py)
-        rhs, chunk, step = bind_rhs(simple_rhs_with, es.chain), None, None
+        rhs, chunk, step = bind_rhs(simple_rhs_with, es.chain, es.sizes), None, None
     return Model(name="simple", rhs=rhs, guard=simple_guard, args=args, system=system,
                  potential_fn=lambda Y: simple_potential(Y, args), effects=es,
                  options=used, chunk_driver=chunk, step_driver=step, internal=internal)
@@ -113,7 +113,7 @@ def _secondary_frame_form(es) -> InternalForm:
     if es.builtin:
         rhs, chunk, step = _sb.bframe_rhs, _bframe_driver.bframe_chunk, _bframe_driver.bframe_initial_step
     else:
-        rhs = bind_rhs(_sb.bframe_rhs_with, es.chain)
+        rhs = bind_rhs(_sb.bframe_rhs_with, es.chain, es.sizes)
         chunk, step = generic_drivers(rhs, _sb.bframe_guard, _sb.bframe_tide_event)
     return InternalForm(name="secondary-frame", n=_sb.N_INTERNAL, rhs=rhs,
                         guard=_sb.bframe_guard, chunk_driver=chunk, step_driver=step, to_internal=to_internal,

@@ -54,6 +54,6 @@ def spin_drag_kernel(ep, o, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz
             -c * (wax * wax + way * way + waz * waz))
 
 
-EFFECT = Effect(name="spin_drag", spec=SpinDragSpec, pack=pack, kernel=spin_drag_kernel,
+EFFECT = Effect(name="spin_drag", spec=SpinDragSpec, pack=pack, n_params=2, kernel=spin_drag_kernel,
                 conservative=False, power_column="power_spin_drag_W",
                 power_description="spin drag of the primary, -c |wA|^2 (test-only effect)")

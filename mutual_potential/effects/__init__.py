@@ -27,6 +27,7 @@ BUILTIN_EFFECTS = (tides.EFFECT, npa.EFFECT)
 _EXTRA: list = []
 
 
+
 def registered_effects() -> tuple:
     """Every registered effect: the built-ins, then the extra ones in registration order."""
     return BUILTIN_EFFECTS + tuple(_EXTRA)
@@ -57,7 +58,8 @@ def effect_set(system) -> EffectSet:
     from ..kernels import effect_chain as _ec
     from ..kernels import tides as _kt
 
-    if tuple(e.compiled_kernel() for e in BUILTIN_EFFECTS) != _ec.BUILTIN_KERNELS:
+    if (tuple(e.compiled_kernel() for e in BUILTIN_EFFECTS) != _ec.BUILTIN_KERNELS
+            or tuple(e.n_params for e in BUILTIN_EFFECTS) != _ec.BUILTIN_SIZES):
         raise AssertionError("mutual_potential.effects.BUILTIN_EFFECTS and "
                              "kernels.effect_chain.BUILTIN_KERNELS disagree")
     extra = dict(getattr(system, "effects", {}) or {})

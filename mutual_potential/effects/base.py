@@ -38,6 +38,7 @@ class Effect:
         :class:`~mutual_potential.errors.SpecError` with ``field`` set; has an ``enabled`` property;
         ``spec()`` is the effect switched off).
     pack : ``pack(spec, system) -> float64 array``: the kernel's parameters for one system.
+    n_params : their number (fixed: the compiled sum addresses the blocks at constant offsets).
     kernel : the compiled kernel (numba dispatcher, kernels/effect_chain.py protocol) or its
         ``"module:attribute"`` name.
     conservative : True if the effect conserves the total mechanical energy (then its power column
@@ -55,6 +56,7 @@ class Effect:
     name: str
     spec: type
     pack: Callable[[Any, Any], np.ndarray] = field(repr=False)
+    n_params: int
     kernel: Any = field(repr=False)
     conservative: bool
     power_column: str
@@ -133,6 +135,8 @@ class EffectSet:
         blocks = []
         for e, s in zip(effects, specs):
             p = np.ascontiguousarray(e.pack(s, system), dtype=np.float64).reshape(-1)
+            if p.size != e.n_params:
+                raise SpecError(f"effect {e.name!r}: pack gave {p.size} parameters, n_params is {e.n_params}")
             if not np.all(np.isfinite(p)):
                 raise SpecError(f"effect {e.name!r}: non-finite parameters {p}")
             blocks.append(np.concatenate([[float(p.size)], p]))
@@ -144,6 +148,10 @@ class EffectSet:
     @property
     def names(self) -> tuple:
         return tuple(e.name for e in self.effects)
+
+    @property
+    def sizes(self) -> tuple:
+        return tuple(e.n_params for e in self.effects)
 
     @property
     def power_columns(self) -> tuple:

@@ -21,12 +21,12 @@ from ..kernels import effect_chain as _ec
 _BOUND: dict = {}
 
 
-def bind_rhs(body, chain):
+def bind_rhs(body, chain, sizes):
     """``rhs(t, y, args, out) = body(esum, t, y, args, out)`` compiled with ``esum`` the effect sum
     of this chain (kernels.effect_chain.make_effects_sum)."""
-    key = ("rhs", body, chain)
+    key = ("rhs", body, chain, tuple(sizes))
     if key not in _BOUND:
-        esum = _ec.make_effects_sum(chain)
+        esum = _ec.make_effects_sum(chain, sizes)
 
         @njit
         def rhs(t, y, args, out):
@@ -35,14 +35,14 @@ def bind_rhs(body, chain):
     return _BOUND[key]
 
 
-def power_rows(chain):
+def power_rows(chain, sizes):
     """``f(ep, Y, IB, m) -> (n, len(chain))`` power [W] of every effect at every sample
     (kernels.effect_chain.make_power_rows) for this chain."""
-    if chain == _ec.BUILTIN_KERNELS:
+    if chain == _ec.BUILTIN_KERNELS and tuple(sizes) == _ec.BUILTIN_SIZES:
         return _ec.builtin_power_rows
-    key = ("power", chain)
+    key = ("power", chain, tuple(sizes))
     if key not in _BOUND:
-        inner = _ec.make_power_rows(chain)
+        inner = _ec.make_power_rows(chain, sizes)
 
         @njit
         def rows(ep, Y, IB, m):

@@ -113,7 +113,7 @@ def pack(n: NPASpec, system) -> np.ndarray:
 
 
 EFFECT = Effect(
-    name="npa", spec=NPASpec, pack=pack, kernel="mutual_potential.kernels.npa:npa_effect",
+    name="npa", spec=NPASpec, pack=pack, n_params=6, kernel="mutual_potential.kernels.npa:npa_effect",
     conservative=False, power_column="power_npa_W",
     power_description="NPA damping power dE/dt = w_B . Gamma_NPA (<= 0; note §C.4)",
     config=NPAConfig, from_config=from_config, config_keys=_CONFIG_KEYS)

@@ -98,7 +98,7 @@ def pack(t: TideSpec, system) -> np.ndarray:
 
 
 #: The tides: dissipative (energy), torque-free on the system as a whole (H exact, note §B.4).
-EFFECT = Effect(name="tides", spec=TideSpec, pack=pack, kernel="mutual_potential.kernels.tides:tide_effect",
+EFFECT = Effect(name="tides", spec=TideSpec, pack=pack, n_params=11, kernel="mutual_potential.kernels.tides:tide_effect",
                 conservative=False, config=TideConfig, from_config=from_config, config_keys=_CONFIG_KEYS,
                 power_column="power_tides_W",
                 power_description="tidal power dE/dt = -sum_i |Gamma_i| |phidot_i,perp| (<= 0; note §B.4)")

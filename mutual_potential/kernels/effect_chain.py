@@ -17,37 +17,29 @@ body components [N m], orbit acceleration (added to dV/dt) in C [m s^-2], and th
 ``P = dE/dt`` [W] (``Gamma_A . wA + (Gamma_B + RB Gamma_b) . wB + m a . V``).
 
 **Packing**: ``ep`` holds the effects' parameter blocks in chain order, each prefixed by its length:
-``[n_1, p_1 (n_1 values), n_2, p_2, ...]``; :func:`effects_sum` walks it with the offsets.
+``[n_1, p_1 (n_1 values), n_2, p_2, ...]``; every effect has a fixed number of parameters
+(``Effect.n_params``), so the offsets are constants of the compiled sum.
 
-**Chains**: :data:`BUILTIN_KERNELS` is the chain of the built-in effects (the compiled mirror of
-``mutual_potential.effects.BUILTIN_EFFECTS``, which checks at import that the two agree). The cached
-right-hand sides reference it as a module global, so numba caches them (a tuple closed over by a
-function, or a dispatcher in a signature, is not cached: kernels/simple_driver.py). A model built
-with an effect registered from outside the package gets uncached closures over a longer chain
-(mutual_potential/effects/chain.py).
+**Chains**: :func:`make_effects_sum` compiles the sum over a tuple of kernels, one direct call per
+kernel (generated code), so numba inlines the kernels. :data:`BUILTIN_KERNELS` is the chain of the
+built-in effects (the compiled mirror of ``mutual_potential.effects.BUILTIN_EFFECTS``, which checks
+that the two agree) and :data:`builtin_sum` its sum: the cached right-hand sides pass it as a module
+attribute and are cached on disk. A model built with an effect registered from outside the package
+gets uncached closures over the longer chain (mutual_potential/effects/chain.py).
 """
 import math
-import warnings
 
 import numpy as np
-from numba import literal_unroll, njit
-from numba.core.errors import NumbaExperimentalFeatureWarning
+from numba import njit
 
 from . import npa as _npa
 from . import tides as _tides
 from .frames import dcm_from_quat_s, mv_s
 
-# Iterating a tuple of dispatchers uses numba's first-class function types, which numba flags as
-# experimental on every compilation. The use here is the documented literal_unroll over a
-# heterogeneous tuple (each kernel keeps its own type), verified by the tests of both models; the
-# warning carries no information for a user of this package, so it is silenced for that message only.
-warnings.filterwarnings("ignore", message=".*First-class function type feature is experimental.*",
-                        category=NumbaExperimentalFeatureWarning)
-
 #: Compiled kernels of the built-in effects, in mutual_potential.effects.BUILTIN_EFFECTS order.
 BUILTIN_KERNELS = (_tides.tide_effect, _npa.npa_effect)
-#: Number of values the chain returns (effects_sum).
-N_CHAIN_OUT = 13
+#: Their numbers of parameters (the Effect.n_params of the built-in effects).
+BUILTIN_SIZES = (_tides.N_TIDE_PARAMS, _npa.N_NPA_PARAMS)
 
 
 _ZERO13 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -60,63 +52,66 @@ def _add13(a, r):
             a[7] + r[7], a[8] + r[8], a[9] + r[9], a[10] + r[10], a[11] + r[11], a[12] + r[12])
 
 
-def make_effects_sum(chain):
-    """The compiled sum of every kernel of ``chain`` (module docstring protocol) over the packed
-    array ``ep``: ``esum(ep, rx, ..., m) -> (GA_C, GB_C, GB_body, acc_C, P)`` (inline="always").
-
-    The sums start at 0.0 and add the effects in chain order, so a single active effect's terms
-    pass through exactly (0.0 + x = x). The chain is a constant of the function (literal_unroll over
-    a tuple of dispatchers: each kernel keeps its own type and is called directly)."""
-
-    @njit(inline="always")
-    def esum(ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB,
-             IB1, IB2, IB3, m):
-        acc = _ZERO13
-        o = 0
-        for k in literal_unroll(chain):
-            acc = _add13(acc, k(ep, o + 1, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz,
-                                wbbx, wbby, wbbz, RB, IB1, IB2, IB3, m))
-            o += int(ep[o]) + 1
-        return acc
-
-    return esum
+_ARGS = "rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx, wbby, wbbz, RB, IB1, IB2, IB3, m"
 
 
-def make_power_rows(chain):
-    """``rows(ep, Y, IB, m) -> (n, len(chain))``: the power ``dE/dt`` [W] of every effect of
-    ``chain`` at each sample row ``Y[k]`` (common state, mutual_potential/state.py), vectors passed
-    in N (C = N, quaternions normalised); IB (3,) the secondary's principal moments [kg m^2], m the
-    reduced mass [kg]."""
-    ncol = len(chain)
+def _offsets(sizes):
+    """Offsets of the parameter blocks of kernels with ``sizes`` parameters in the packed array."""
+    out, o = [], 0
+    for n in sizes:
+        out.append(o + 1)
+        o += int(n) + 1
+    return out
 
-    @njit(inline="always")
-    def rows(ep, Y, IB, m):
-        out = np.zeros((Y.shape[0], ncol))
-        for k in range(Y.shape[0]):
-            y = Y[k]
-            na = 1.0 / math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-            nb = 1.0 / math.sqrt(y[13] * y[13] + y[14] * y[14] + y[15] * y[15] + y[16] * y[16])
-            RA = dcm_from_quat_s(y[6] * na, y[7] * na, y[8] * na, y[9] * na)
-            RB = dcm_from_quat_s(y[13] * nb, y[14] * nb, y[15] * nb, y[16] * nb)
-            wax, way, waz = mv_s(RA, y[10], y[11], y[12])
-            wbx, wby, wbz = mv_s(RB, y[17], y[18], y[19])
-            o = 0
-            j = 0
-            for kern in literal_unroll(chain):
-                n = int(ep[o])
-                r = kern(ep, o + 1, y[0], y[1], y[2], y[3], y[4], y[5], wax, way, waz, wbx, wby, wbz,
-                         y[17], y[18], y[19], RB, IB[0], IB[1], IB[2], m)
-                out[k, j] = r[12]
-                o += n + 1
-                j += 1
-        return out
 
-    return rows
+def _generate(name, head, body_lines, chain, tail):
+    """Compile generated source (one direct call per kernel, ``K0``, ``K1``, ... bound as globals)."""
+    env = {"_ZERO13": _ZERO13, "_add13": _add13, "np": np, "math": math, "dcm_from_quat_s": dcm_from_quat_s,
+           "mv_s": mv_s}
+    env.update({f"K{i}": k for i, k in enumerate(chain)})
+    src = "\n".join([head] + body_lines + tail)
+    exec(compile(src, f"<{name} of {len(chain)} effect kernels>", "exec"), env)
+    return njit(inline="always")(env[name])
+
+
+def make_effects_sum(chain, sizes):
+    """The compiled sum of every kernel of ``chain`` (module docstring protocol; ``sizes``: their
+    numbers of parameters) over the packed array ``ep``:
+    ``esum(ep, rx, ..., m) -> (GA_C, GB_C, GB_body, acc_C, P)`` (inline="always").
+
+    The sums start at 0.0 and add the effects in chain order, so a single active effect's terms pass
+    through exactly (0.0 + x = x). Generated with one direct call per kernel at a constant offset:
+    numba inlines direct calls of ``inline="always"`` kernels (a call through a literal_unroll loop
+    variable stays a call), and constant offsets let the compiler fold the parameter addresses
+    (measured on the simple model's right-hand side: dynamic offsets +15 ns of ~100 ns)."""
+    body = ["    acc = _ZERO13"]
+    body += [f"    acc = _add13(acc, K{i}(ep, {o}, {_ARGS}))" for i, o in enumerate(_offsets(sizes))]
+    return _generate("esum", f"def esum(ep, {_ARGS}):", body, chain, ["    return acc"])
+
+
+def make_power_rows(chain, sizes):
+    """``rows(ep, Y, IB, m) -> (n, len(chain))``: the power ``dE/dt`` [W] of every effect of ``chain``
+    at each sample row ``Y[k]`` (common state, mutual_potential/state.py), vectors passed in N
+    (C = N, quaternions normalised); IB (3,) the secondary's principal moments [kg m^2], m the
+    reduced mass [kg]. Generated like :func:`make_effects_sum`."""
+    body = [f"    out = np.zeros((Y.shape[0], {len(chain)}))",
+            "    for k in range(Y.shape[0]):",
+            "        y = Y[k]",
+            "        na = 1.0 / math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])",
+            "        nb = 1.0 / math.sqrt(y[13] * y[13] + y[14] * y[14] + y[15] * y[15] + y[16] * y[16])",
+            "        RA = dcm_from_quat_s(y[6] * na, y[7] * na, y[8] * na, y[9] * na)",
+            "        RB = dcm_from_quat_s(y[13] * nb, y[14] * nb, y[15] * nb, y[16] * nb)",
+            "        wax, way, waz = mv_s(RA, y[10], y[11], y[12])",
+            "        wbx, wby, wbz = mv_s(RB, y[17], y[18], y[19])"]
+    body += [f"        out[k, {i}] = K{i}(ep, {o}, y[0], y[1], y[2], y[3], y[4], y[5], wax, way, waz, "
+             f"wbx, wby, wbz, y[17], y[18], y[19], RB, IB[0], IB[1], IB[2], m)[12]"
+             for i, o in enumerate(_offsets(sizes))]
+    return _generate("rows", "def rows(ep, Y, IB, m):", body, chain, ["    return out"])
 
 
 #: The sum over the built-in effects (inlined into the cached right-hand sides).
-builtin_sum = make_effects_sum(BUILTIN_KERNELS)
-_builtin_rows = make_power_rows(BUILTIN_KERNELS)
+builtin_sum = make_effects_sum(BUILTIN_KERNELS, BUILTIN_SIZES)
+_builtin_rows = make_power_rows(BUILTIN_KERNELS, BUILTIN_SIZES)
 
 
 @njit(cache=True)
