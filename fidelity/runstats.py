@@ -8,9 +8,8 @@ summary never needs the whole table in memory. The quantities and their definiti
   errors over ``|E_free(0)|`` and the orbital angular momentum ``m |R0 x V0|``; maxima over chunks
   are the maxima over all samples, so the numbers are bit-identical to the one-shot computation;
 * tidal work: trapezoid quadrature ``sum 1/2 (P_k + P_(k+1)) (t_(k+1) - t_k)`` of the sampled tidal
-  power ``P = -sum_i |Gamma_i| |phidot_i,perp|`` (the compiled column ``power_tides_W`` of
-  Model.diagnostics when the table has it, else mutual_potential.kernels.tides.tidal_power evaluated
-  per sample from the state columns); the trapezoid between two chunks is added from the
+  power ``P = -sum_i |Gamma_i| |phidot_i,perp|`` (the compiled output column ``power_tides_W``,
+  mutual_potential/effects); the trapezoid between two chunks is added from the
   carried last sample. Summing per chunk changes only the rounding of the sum (relative ~1e-15);
 * final metrics: last a, e, separation and the libration amplitude max |libration| over the samples
   with ``t >= t_end - 1 yr`` (``t_end`` = time of the last sample): the accumulator keeps the time
@@ -27,34 +26,8 @@ import numpy as np
 from numba import njit
 
 from fidelity.units import YEAR_S
-from mutual_potential.kernels.tides import tidal_power
 
 __all__ = ["RunStats", "tidal_power_series"]
-
-
-@njit(cache=True)
-def _to_n_row(q0, qx, qy, qz, vx, vy, vz):
-    """Body-frame vector -> N components, v' = v + 2 q0 (q x v) + 2 q x (q x v) (unit quaternion q)."""
-    cx, cy, cz = qy * vz - qz * vy, qz * vx - qx * vz, qx * vy - qy * vx
-    ex, ey, ez = qy * cz - qz * cy, qz * cx - qx * cz, qx * cy - qy * cx
-    f = 2.0 * q0
-    return vx + f * cx + 2.0 * ex, vy + f * cy + 2.0 * ey, vz + f * cz + 2.0 * ez
-
-
-@njit(cache=True)
-def _tidal_power_loop(rx, ry, rz, vx, vy, vz, qa, wa, qb, wb, p):
-    """P_k [W] = tidal_power(R_k, V_k, wA_k, wB_k, p) for every sample k: R, V N components (columns),
-    qa/qb (4, n) quaternions (w, x, y, z), wa/wb (3, n) body-frame rates, rotated to N here."""
-    n = rx.size
-    out = np.empty(n)
-    R, V, WA, WB = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    for k in range(n):
-        R[0], R[1], R[2] = rx[k], ry[k], rz[k]
-        V[0], V[1], V[2] = vx[k], vy[k], vz[k]
-        WA[0], WA[1], WA[2] = _to_n_row(qa[0, k], qa[1, k], qa[2, k], qa[3, k], wa[0, k], wa[1, k], wa[2, k])
-        WB[0], WB[1], WB[2] = _to_n_row(qb[0, k], qb[1, k], qb[2, k], qb[3, k], wb[0, k], wb[1, k], wb[2, k])
-        out[k] = tidal_power(R, V, WA, WB, p)
-    return out
 
 
 @njit(cache=True)
@@ -80,19 +53,11 @@ def _f64(a) -> np.ndarray:
 TIDAL_POWER_COLUMN = "power_tides_W"
 
 
-def tidal_power_series(table: Mapping[str, np.ndarray], tide_p) -> np.ndarray:
-    """Tidal power P [W] at every sample of ``table`` (output columns), ``tide_p`` = model.tide_p.
-
-    The compiled power column ``power_tides_W`` (the tides effect's kernel, evaluated per sample by
-    Model.diagnostics) when the table carries it; for a table of the output contract without it, the
-    same kernel (kernels.tides.tidal_power) on the state columns."""
-    if TIDAL_POWER_COLUMN in table:
-        return _f64(table[TIDAL_POWER_COLUMN])
-    c = lambda *names: np.stack([_f64(table[x]) for x in names])  # noqa: E731
-    return _tidal_power_loop(_f64(table["rx_m"]), _f64(table["ry_m"]), _f64(table["rz_m"]),
-                             _f64(table["vx_m_s"]), _f64(table["vy_m_s"]), _f64(table["vz_m_s"]),
-                             c("qA_w", "qA_x", "qA_y", "qA_z"), c("wA_x", "wA_y", "wA_z"),
-                             c("qB_w", "qB_x", "qB_y", "qB_z"), c("wB_x", "wB_y", "wB_z"), tide_p)
+def tidal_power_series(table: Mapping[str, np.ndarray], tide_p=None) -> np.ndarray:
+    """Tidal power P [W] at every sample of ``table`` (output columns): the compiled column
+    ``power_tides_W`` (the tides effect's kernel, evaluated per sample by Model.diagnostics;
+    mutual_potential/effects). ``tide_p`` is not needed any more (kept for the callers' signature)."""
+    return _f64(table[TIDAL_POWER_COLUMN])
 
 
 class RunStats:

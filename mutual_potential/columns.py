@@ -37,7 +37,7 @@ __all__ = ["Column", "FRAMES", "PROVIDERS", "catalogue", "column", "column_names
 
 #: Modules that contribute columns with :func:`extend_catalogue` when imported; :func:`catalogue`
 #: imports them before it freezes the catalogue.
-PROVIDERS: list[str] = []
+PROVIDERS: list[str] = ["mutual_potential.effects.columns"]
 
 #: Frame labels of :attr:`Column.frame` (module docstring).
 FRAMES = {"N": "inertial", "A": "primary body", "B": "secondary body", "O": "synchronous", "-": "none"}
