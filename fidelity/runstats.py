@@ -10,7 +10,8 @@ summary never needs the whole table in memory. The quantities and their definiti
 * tidal work: trapezoid quadrature ``sum 1/2 (P_k + P_(k+1)) (t_(k+1) - t_k)`` of the sampled tidal
   power ``P = -sum_i |Gamma_i| |phidot_i,perp|`` (the compiled output column ``power_tides_W``,
   mutual_potential/effects); the trapezoid between two chunks is added from the
-  carried last sample. Summing per chunk changes only the rounding of the sum (relative ~1e-15);
+  carried last sample. The sum is accumulated exactly (non-overlapping partials, as math.fsum) and
+  rounded once, so it is bit-identical however the samples are chunked;
 * final metrics: last a, e, separation and the libration amplitude max |libration| over the samples
   with ``t >= t_end - 1 yr`` (``t_end`` = time of the last sample): the accumulator keeps the time
   and |libration| of the latest year of samples (blocks older than that are dropped), so its memory
@@ -53,6 +54,39 @@ def _f64(a) -> np.ndarray:
 TIDAL_POWER_COLUMN = "power_tides_W"
 
 
+#: Room for the non-overlapping partial sums of the exact accumulator (a double sum needs at most
+#: ~40: the exponent range over the 53-bit mantissa).
+N_PARTIALS = 64
+
+
+@njit(cache=True)
+def _add_trapezoids(partials, n, t, P, t_prev, P_prev, has_prev):
+    """Add the trapezoids 1/2 (P_k + P_(k+1)) (t_(k+1) - t_k) of samples (t, P) (and, with
+    ``has_prev``, the one joining the carried sample (t_prev, P_prev)) to the exact sum held in
+    ``partials[:n]`` (Shewchuk's non-overlapping partials, as Python's math.fsum); returns the new n.
+    The sum is exact, so its rounding (math.fsum of the partials) does not depend on how the samples
+    were split into chunks."""
+    for k in range(-1 if has_prev else 0, t.size - 1):
+        if k < 0:
+            x = 0.5 * (P[0] + P_prev) * (t[0] - t_prev)
+        else:
+            x = 0.5 * (P[k + 1] + P[k]) * (t[k + 1] - t[k])
+        i = 0
+        for j in range(n):
+            y = partials[j]
+            if abs(x) < abs(y):
+                x, y = y, x
+            hi = x + y
+            lo = y - (hi - x)
+            if lo != 0.0:
+                partials[i] = lo
+                i += 1
+            x = hi
+        partials[i] = x
+        n = i + 1
+    return n
+
+
 def tidal_power_series(table: Mapping[str, np.ndarray], tide_p=None) -> np.ndarray:
     """Tidal power P [W] at every sample of ``table`` (output columns): the compiled column
     ``power_tides_W`` (the tides effect's kernel, evaluated per sample by Model.diagnostics;
@@ -81,7 +115,8 @@ class RunStats:
         self.max_dH = 0.0
         self.last = None          # last row: dict of floats
         self.last_dH = 0.0
-        self.work = 0.0
+        self._work = np.zeros(N_PARTIALS)   # exact running sum of the tidal work (_add_trapezoids)
+        self._n_work = 0
         self.P_last = None
         self.tail: list[tuple[np.ndarray, np.ndarray]] = []   # (t, |libration|) of the latest year
 
@@ -118,10 +153,9 @@ class RunStats:
                      "separation_m": float(table["separation_m"][-1])}
         if self.tide_p is not None:
             P = tidal_power_series(table, self.tide_p)
-            if self.P_last is not None:
-                self.work += 0.5 * (P[0] + self.P_last[1]) * (t[0] - self.P_last[0])
-            if t.size > 1:
-                self.work += float(np.sum(0.5 * (P[1:] + P[:-1]) * np.diff(t)))
+            prev = self.P_last if self.P_last is not None else (0.0, 0.0)
+            self._n_work = _add_trapezoids(self._work, self._n_work, _f64(t), P, prev[0], prev[1],
+                                           self.P_last is not None)
             self.P_last = (float(t[-1]), float(P[-1]))
         self.tail.append((np.array(t, dtype=np.float64), np.abs(np.asarray(table["libration_rad"], dtype=np.float64))))
         t_from = float(t[-1]) - YEAR_S
@@ -150,6 +184,11 @@ class RunStats:
             out["max_H_error_over_orbital"] = float(self.max_dH / (self.reduced_mass
                                                                     * np.linalg.norm(np.cross(self.R0, self.V0))))
         return out
+
+    @property
+    def work(self) -> float:
+        """Tidal work so far [J]: the trapezoid sum, correctly rounded (math.fsum of the partials)."""
+        return math.fsum(self._work[:self._n_work])
 
     def tidal_bookkeeping(self) -> dict | None:
         """Tidal work vs energy change (note §B.4), None without tides or with fewer than 2 samples."""

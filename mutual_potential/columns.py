@@ -37,7 +37,7 @@ __all__ = ["Column", "FRAMES", "PROVIDERS", "catalogue", "column", "column_names
 
 #: Modules that contribute columns with :func:`extend_catalogue` when imported; :func:`catalogue`
 #: imports them before it freezes the catalogue.
-PROVIDERS: list[str] = ["mutual_potential.effects.columns"]
+PROVIDERS: list[str] = []
 
 #: Frame labels of :attr:`Column.frame` (module docstring).
 FRAMES = {"N": "inertial", "A": "primary body", "B": "secondary body", "O": "synchronous", "-": "none"}
@@ -185,3 +185,11 @@ def markdown_table() -> str:
 
 
 extend_catalogue(_BASE)
+
+# The built-in effects' power columns, one per effect from its declaration (mutual_potential/effects;
+# computed by Model.diagnostics with the effect's compiled kernel). Effects registered later with
+# effects.register_effect add their column to Model.diagnostics only.
+from .effects import BUILTIN_EFFECTS as _EFFECTS  # noqa: E402
+
+extend_catalogue([Column(e.power_column, "W", "-", e.power_description, series=f"power/{e.name}", source=e.name)
+                  for e in _EFFECTS])

@@ -90,6 +90,7 @@ def synthetic_run(n: int = N_SAMPLES, *, a: float = 1.19e3, e: float = 0.02,
         cols[f"w{name}_x"] = zeros
         cols[f"w{name}_y"] = zeros
         cols[f"w{name}_z"] = w
+    cols.update({"power_tides_W": zeros, "power_npa_W": zeros})   # no dissipation in a Kepler orbit
     assert sorted(cols) == sorted(COLUMN_INFO)
     return t, cols
 
