@@ -3,13 +3,13 @@
 A model's compiled right-hand side is written once as ``body(esum, t, y, args, out)``
 (``inline="always"``; e.g. kernels.simple_rhs.simple_rhs_with), ``esum`` being the compiled sum of
 the effects (kernels.effect_chain.make_effects_sum). With the built-in effects the model uses its
-cached wrapper, which passes kernels.effect_chain.builtin_sum. With an
-effect registered from outside the package the chain is only known at model-build time, so this
-module binds it in a closure (:func:`bind_rhs`) and drives the closure with the generic DOP853
-kernels (:func:`generic_drivers`). numba caches neither a closure over a tuple of dispatchers nor a
-function with a dispatcher in its signature: these are compiled in every process (~30-60 s per
-model form on the development machine). Bound functions are memoised per (body, chain) for the
-life of the process.
+cached wrapper, which passes kernels.effect_chain.builtin_sum. With an effect registered from
+outside the package the chain is only known at model-build time, so this module binds its sum in a
+closure (:func:`bind_rhs`) and drives the closure with the generic DOP853 kernels
+(:func:`generic_drivers`). numba caches neither closures (nor functions generated at run time) nor
+a function with a dispatcher in its signature, so these are compiled in every process (~20-50 s
+per model form, measured under load by tests/test_effect_extension.py). Bound functions are
+memoised per (body, chain, sizes) for the life of the process.
 """
 from __future__ import annotations
 
