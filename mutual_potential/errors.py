@@ -1,7 +1,7 @@
 """The specification error of mutual_potential and the two field checks every spec uses."""
 from __future__ import annotations
 
-import math
+import functools
 
 
 class SpecError(ValueError):
@@ -22,10 +22,8 @@ def check_choice(name: str, value, allowed) -> None:
 
 
 def check_positive(name: str, value) -> None:
-    """SpecError naming ``name`` unless ``value`` is a finite number > 0."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise SpecError(f"{name} must be a number, got {value!r}", name) from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise SpecError(f"{name} must be finite and > 0, got {value!r}", name)
+    """SpecError naming ``name`` unless ``value`` is a finite number > 0 (the check of
+    mutual_potential.bodies, raised as a SpecError with ``field`` = name)."""
+    from .bodies import _positive
+
+    _positive(name, value, functools.partial(SpecError, field=name))
