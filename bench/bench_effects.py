@@ -1,7 +1,8 @@
 """Cost of the effect chain (mutual_potential/effects): ns per right-hand-side evaluation of each
 model form with the built-in effects (cached, inlined chain) and with one more effect registered from
-outside the package but switched off (the uncached closures of effects/chain.py), and the compile
-time of the latter.
+outside the package but switched off (the uncached closures of effects/chain.py), and the time to
+compile that closure right-hand side (the generic DOP853 driver it then needs compiles on first
+integration, tens of seconds more; not timed here).
 
 Run:  PYTHONPATH=.:tests python bench/bench_effects.py [--repeats 5]
 
@@ -66,10 +67,10 @@ def main():
         finally:
             effects.unregister_effect(EFFECT.name)
         rows.append((model + (" " + ov["options.formulation"] if ov else ""), base, extra))
-    print(f"{'form':28s} {'built-in ns/rhs':>20s} {'+1 extra (off) ns/rhs':>24s} {'ratio':>6s} {'compile s':>10s}")
+    print(f"{'form':28s} {'built-in ns/rhs':>20s} {'+1 extra (off) ns/rhs':>24s} {'ratio':>6s} {'rhs compile s':>14s}")
     for name, b, e in rows:
         assert b[3] and not e[3]
-        print(f"{name:28s} {b[0]:9.1f} [{b[1]:7.1f}] {e[0]:12.1f} [{e[1]:7.1f}] {e[0] / b[0]:6.2f} {e[2]:10.1f}")
+        print(f"{name:28s} {b[0]:9.1f} [{b[1]:7.1f}] {e[0]:12.1f} [{e[1]:7.1f}] {e[0] / b[0]:6.2f} {e[2]:14.1f}")
 
 
 if __name__ == "__main__":
