@@ -21,14 +21,11 @@ Public API: :func:`load_scenario`, :func:`parse_scenario`, :func:`builtin_scenar
 :func:`parse_override`, :meth:`Scenario.with_overrides`, :meth:`Scenario.to_dict`,
 :meth:`Scenario.fingerprint`.
 """
-
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import json
-import math
 import os
 from dataclasses import dataclass, field
 from importlib import resources
@@ -40,8 +37,14 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-from fidelity.units import DAY_S, YEAR_S
-from mutual_potential.defaults import DEFAULT_MAX_STEPS
+# The schema (section dataclasses, limits, ConfigError) and the checks live in their own modules;
+# everything public is re-exported here, the one import path for scenarios.
+from fidelity.config_schema import (ALL_TOP, DEFAULT_MESH, FIT_METHODS, IMPACT_FORMULAS, MAX_ATOL,  # noqa: F401
+                                    MAX_RTOL, MIN_ATOL, MIN_RTOL, ORTHOGONALITY_TOL, OUTPUT_MODES, SECTIONS,
+                                    SHAPES, TOP_LEVEL_KEYS, BodyConfig, ConfigError, DissipationConfig,
+                                    HifiConfig, ImpactConfig, InitialStateConfig, IntegratorConfig, RunConfig,
+                                    SystemConfig, _SIZE_GROUP, _SIZE_KEYS, _suggest)
+from fidelity.config_validate import _as_str, body_extent_m, coerce_section, validate_scenario  # noqa: F401
 
 __all__ = [
     "ConfigError",
@@ -69,246 +72,6 @@ __all__ = [
     "builtin_path",
     "parse_override",
 ]
-
-#: Allowed body shapes.
-SHAPES = ("sphere", "ellipsoid", "polyhedron")
-#: ``mesh = "default"``: the Didymos primary shape — the radar model
-#: ``../shared/data/didymos/didymos_primary.obj`` when present, else the generated
-#: ``polyhedra.shapes.didymos_like_primary()`` (resolved by ``fidelity.setup.make_body``; the one
-#: used is recorded in summary.json).
-DEFAULT_MESH = "default"
-#: Allowed Δv formulas of the DART-like impact (note §E.2).
-IMPACT_FORMULAS = ("recommended", "as-printed")
-#: Tolerance on max|R^T R - I| for rotation matrices given in [initial_state]. Matrices typed with
-#: ~7 significant digits pass; the matrix is converted to a unit quaternion afterwards, which
-#: removes the residual non-orthogonality.
-ORTHOGONALITY_TOL = 1e-6
-#: Smallest accepted relative tolerance: below ~1e-15 a float64 step cannot meet the error test
-#: (machine epsilon 2.2e-16 times the ~5 stage sums of an RK step), so it is rejected as impossible.
-MIN_RTOL = 1e-15
-#: Largest accepted relative tolerance. Physics: the paper's accuracy criterion for a whole 200-yr
-#: run is |dE/E| <= 5e-7 (Meyer+23 §3.4, note §G); a per-step relative error above ~1e-6 can break
-#: it in a single step, so no looser tolerance can give a run this harness calls valid. Numerics:
-#: DOP853's error estimate is asymptotic (error ~ h^8); at rtol ~1e-3 steps approach the 2.26-h
-#: primary spin and the 11.9-h orbit, the estimate stops bounding the error, and runs ended with
-#: |dE/E| ~ 1e81 and e > 1 while reporting success (issue 10).
-MAX_RTOL = 1e-6
-#: The dimensionless atol (scaled per component by |R0|, |V0|, 1, |w0|; mutual_potential.integrate)
-#: has the same meaning as rtol for a component of its typical size, hence the same range: below
-#: 1e-15 a component crossing zero could not meet the error test (round-off of the other stage
-#: terms of that size), above 1e-6 the same accuracy argument as for MAX_RTOL applies.
-MIN_ATOL = 1e-15
-MAX_ATOL = 1e-6
-
-
-class ConfigError(ValueError):
-    """Invalid scenario or command-line input.
-
-    Attributes
-    ----------
-    field : str
-        Dotted name of the offending field (``"primary.density_kg_m3"``), or ``""`` when the
-        error concerns the whole document.
-    """
-
-    def __init__(self, field: str, message: str):
-        self.field = field
-        super().__init__(f"{field}: {message}" if field else message)
-
-
-# --------------------------------------------------------------------------------------------
-# Section dataclasses (SI units; names carry the unit suffix where one applies)
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class SystemConfig:
-    """``[system]``: physical constants.
-
-    G : float
-        Gravitational constant [m^3 kg^-1 s^-2]; the note's value (note §0). Only G*rho enters the
-        dynamics, so a different G rescales a fitted density, not the motion.
-    """
-
-    G: float = 6.674e-11
-
-
-@dataclass(frozen=True)
-class BodyConfig:
-    """``[primary]`` / ``[secondary]``: one uniform-density body.
-
-    Exactly one size specification per shape: ``sphere`` -> ``radius_m``; ``ellipsoid`` ->
-    ``semiaxes_m`` (a >= b >= c, body x, y, z) or ``axis_ratios`` (a/b, b/c) with
-    ``mean_radius_m`` (volume-equivalent radius, note §A.1); ``polyhedron`` -> ``mesh`` (path).
-    """
-
-    shape: str = "sphere"
-    radius_m: float | None = None
-    semiaxes_m: tuple[float, float, float] | None = None
-    axis_ratios: tuple[float, float] | None = None
-    mean_radius_m: float | None = None
-    mesh: str | None = None
-    density_kg_m3: float = 2200.0
-
-
-def _compose_dissipation() -> type:
-    """``[dissipation]``: the keys every built-in effect declares (mutual_potential/effects: each
-    effect's ``config`` dataclass), in effect order, with the effects' defaults."""
-    from mutual_potential.effects import BUILTIN_EFFECTS
-
-    fields, seen, docs = [], {}, []
-    for e in BUILTIN_EFFECTS:
-        for f in e.config_fields():
-            if f.name in seen:
-                raise AssertionError(f"[dissipation] key {f.name!r} declared by effects {seen[f.name]!r} "
-                                     f"and {e.name!r}")
-            seen[f.name] = e.name
-            fields.append((f.name, f.type, field(default=f.default)))
-        docs.append(f"* {e.name} (``{e.spec.__name__}``): {' '.join((e.config.__doc__ or '').split())}")
-    doc = ("``[dissipation]``: the keys of the built-in effects (mutual_potential/effects), composed "
-           "from their declarations; each maps onto the effect's spec, which validates it (once).\n\n"
-           + "\n".join(docs))
-    return dataclasses.make_dataclass("DissipationConfig", fields, frozen=True,
-                                      namespace={"__doc__": doc, "__module__": __name__})
-
-
-DissipationConfig = _compose_dissipation()
-
-
-@dataclass(frozen=True)
-class ImpactConfig:
-    """``[impact]``: DART-like kinetic impact on the secondary at t = 0 (note §E.2).
-
-    ``beta`` absent (None) means no impact. Angles in degrees (edge units), mass in kg, speed in
-    m/s. ``sign_radial`` and ``sign_normal`` are s_r and s_h of note §E.2 (UNVERIFIED signs).
-
-    ``delta_v_rth_m_s`` (alternative to ``beta``): the measured velocity change of the secondary
-    given directly in the orbit frame (e_r radial away from the primary, e_t along the orbital
-    velocity, e_h orbit normal) [m/s], e.g. DART's along-track (0, -2.63e-3, 0) (Naidu et al. 2024).
-    ``secondary_before_axis_ratios``: the secondary's shape (a/b, b/c) *before* the impact, same mean
-    radius and density as ``[secondary]`` (mass conserved); the pre-impact equilibrium is built with
-    it and the impact reshapes the body into ``[secondary]`` (DART's global reshaping, Raducan et al.
-    2024). Needs ``[secondary]`` given by ``axis_ratios`` + ``mean_radius_m``.
-    """
-
-    beta: float | None = None
-    impactor_mass_kg: float = 536.0
-    impactor_speed_m_s: float = 6143.0
-    elevation_deg: float = 10.0
-    azimuth_deg: float = 10.0
-    sign_radial: int = 1
-    sign_normal: int = 1
-    formula: str = "recommended"
-    delta_v_rth_m_s: tuple[float, float, float] | None = None
-    secondary_before_axis_ratios: tuple[float, float] | None = None
-
-
-@dataclass(frozen=True)
-class IntegratorConfig:
-    """``[integrator]``: method name and tolerances (atol dimensionless, DESIGN.md).
-
-    ``tide_events``: method "dop853" with the simple model's secondary-frame form only: cut the steps
-    at the edges of the tidal band (kernels/simple_bframe.py ``bframe_tide_event``) instead of leaving
-    them to the error control. Same equations; off by default because for the Didymos scenarios the
-    band is never entered (bench/bench_simple.py measures it).
-    """
-
-    method: str = "dop853"
-    rtol: float = 3e-13
-    atol: float = 3e-13
-    max_steps: int = DEFAULT_MAX_STEPS
-    tide_events: bool = False
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """``[run]``: duration, sampling, the set-up geometry and the density fit.
-
-    Exactly one of ``years`` / ``days``. ``separation_m``, ``primary_period_h`` and
-    ``orbit_period_h`` are Meyer+23 Table 1 values; ``orbit_period_h`` is the target of the
-    stroboscopic density fit (note §E.5), done only when ``fit_density`` is true.
-    ``fit_separation`` (alternative to ``fit_density``): keep the densities and solve the
-    separation whose synchronous period equals ``orbit_period_h`` (fidelity.setup.separation_for_period);
-    ``separation_m`` is then only the solver's starting scale.
-    ``epoch``: calendar time of t = 0 (ISO 8601 UTC, e.g. ``"2022-09-26T23:14:00Z"``, DART's impact);
-    outputs then carry UTC dates (fidelity.epoch). Absent: no calendar time base.
-    ``output`` (:data:`OUTPUT_MODES`, default ``"both"``) chooses the sample files of a run with an
-    output directory: ``timeseries.parquet`` (every sample), ``envelope.parquet`` (min/max/mean per
-    window of ``envelope_window_s`` seconds, fidelity.envelope; default 5 d, several beat periods
-    of the forced and free libration) or both.
-    """
-
-    years: float | None = None
-    days: float | None = None
-    output_cadence_s: float = 600.0
-    chunk_samples: int = 2048
-    output: str = "both"
-    envelope_window_s: float = 432000.0
-    separation_m: float = 1200.0
-    primary_period_h: float = 2.26
-    orbit_period_h: float = 11.92
-    fit_density: bool = False
-    fit_method: str = "closed-form"
-    fit_days: float = 5.0
-    fit_rtol: float = 1e-10
-    fit_separation: bool = False
-    epoch: str | None = None
-
-    @property
-    def duration_s(self) -> float | None:
-        """Run length [s], or None when neither years nor days is set."""
-        if self.years is not None:
-            return self.years * YEAR_S
-        if self.days is not None:
-            return self.days * DAY_S
-        return None
-
-
-@dataclass(frozen=True)
-class InitialStateConfig:
-    """``[initial_state]``: explicit initial conditions (each replaces the equilibrium value).
-
-    r_m, v_m_s : position/velocity of the secondary relative to the primary, N frame [m, m/s].
-    omega_primary_rad_s, omega_secondary_rad_s : spin rates, each in its own body frame [rad/s].
-    R_primary, R_secondary : 3x3 rotation matrices body -> N (rows as nested lists).
-    """
-
-    r_m: tuple[float, float, float] | None = None
-    v_m_s: tuple[float, float, float] | None = None
-    omega_primary_rad_s: tuple[float, float, float] | None = None
-    omega_secondary_rad_s: tuple[float, float, float] | None = None
-    R_primary: tuple[tuple[float, float, float], ...] | None = None
-    R_secondary: tuple[tuple[float, float, float], ...] | None = None
-
-    @property
-    def is_empty(self) -> bool:
-        return all(getattr(self, f.name) is None for f in dataclasses.fields(self))
-
-
-@dataclass(frozen=True)
-class HifiConfig:
-    """``[hifi]``: options of the polyhedron–ellipsoid F2BP model (note §D)."""
-
-    order: int = 4
-
-
-SECTIONS: dict[str, type] = {
-    "system": SystemConfig,
-    "primary": BodyConfig,
-    "secondary": BodyConfig,
-    "dissipation": DissipationConfig,
-    "impact": ImpactConfig,
-    "integrator": IntegratorConfig,
-    "run": RunConfig,
-    "initial_state": InitialStateConfig,
-    "hifi": HifiConfig,
-}
-TOP_LEVEL_KEYS = ("name", "description")
-ALL_TOP = tuple(SECTIONS) + ("options",) + TOP_LEVEL_KEYS
-
-FIT_METHODS = ("closed-form", "stroboscopic")
-#: ``run.output``: which sample files a run writes (timeseries.parquet, envelope.parquet or both).
-OUTPUT_MODES = ("both", "timeseries", "envelope")
 
 
 @dataclass(frozen=True)
@@ -408,16 +171,6 @@ class Scenario:
         return parse_scenario(d, source=self.source, base_dir=self.base_dir)
 
 
-_SIZE_KEYS = ("radius_m", "semiaxes_m", "axis_ratios", "mean_radius_m", "mesh")
-_SIZE_GROUP = {
-    "radius_m": ("radius_m",),
-    "semiaxes_m": ("semiaxes_m",),
-    "axis_ratios": ("axis_ratios", "mean_radius_m"),
-    "mean_radius_m": ("axis_ratios", "mean_radius_m"),
-    "mesh": ("mesh",),
-}
-
-
 def _plain(v):
     if isinstance(v, tuple):
         return [_plain(x) for x in v]
@@ -426,291 +179,6 @@ def _plain(v):
     if isinstance(v, list):
         return [_plain(x) for x in v]
     return v
-
-
-def _suggest(word: str, choices) -> str:
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
-    return f" (did you mean '{close[0]}'?)" if close else f" (valid: {', '.join(choices)})"
-
-
-# --------------------------------------------------------------------------------------------
-# Field coercion
-# --------------------------------------------------------------------------------------------
-
-
-def _finite(name: str, x: float) -> float:
-    if not math.isfinite(x):
-        raise ConfigError(name, f"must be finite, got {x!r}")
-    return x
-
-
-def _as_float(name: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(name, f"expected a number, got {v!r}")
-    return _finite(name, float(v))
-
-
-def _as_int(name: str, v) -> int:
-    if isinstance(v, bool):
-        raise ConfigError(name, f"expected an integer, got {v!r}")
-    if isinstance(v, float) and v.is_integer():
-        v = int(v)
-    if not isinstance(v, int):
-        raise ConfigError(name, f"expected an integer, got {v!r}")
-    return v
-
-
-def _as_bool(name: str, v) -> bool:
-    if not isinstance(v, bool):
-        raise ConfigError(name, f"expected true or false, got {v!r}")
-    return v
-
-
-def _as_str(name: str, v) -> str:
-    if not isinstance(v, str):
-        raise ConfigError(name, f"expected a string, got {v!r}")
-    return v
-
-
-def _as_vec(name: str, v, n: int) -> tuple:
-    if not isinstance(v, (list, tuple)) or len(v) != n:
-        raise ConfigError(name, f"expected a list of {n} numbers, got {v!r}")
-    return tuple(_as_float(f"{name}[{i}]", x) for i, x in enumerate(v))
-
-
-def _as_mat3(name: str, v) -> tuple:
-    if not isinstance(v, (list, tuple)) or len(v) != 3:
-        raise ConfigError(name, f"expected a 3x3 matrix (three rows of three numbers), got {v!r}")
-    return tuple(_as_vec(f"{name}[{i}]", row, 3) for i, row in enumerate(v))
-
-
-def _coerce(section: str, cls: type, raw: Mapping) -> Any:
-    if not isinstance(raw, Mapping):
-        raise ConfigError(section, f"[{section}] must be a table, got {raw!r}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    kwargs = {}
-    for key, v in raw.items():
-        name = f"{section}.{key}"
-        if key not in fields:
-            raise ConfigError(name, f"unknown key '{key}' in [{section}]{_suggest(key, list(fields))}")
-        kwargs[key] = _convert(name, fields[key].type, v)
-    return cls(**kwargs)
-
-
-def _convert(name: str, typ: str, v):
-    typ = str(typ)
-    if typ.startswith("tuple[tuple"):
-        return _as_mat3(name, v)
-    if typ.startswith("tuple[float, float, float]"):
-        return _as_vec(name, v, 3)
-    if typ.startswith("tuple[float, float]"):
-        return _as_vec(name, v, 2)
-    if typ.startswith("float"):
-        return _as_float(name, v)
-    if typ.startswith("int"):
-        return _as_int(name, v)
-    if typ.startswith("bool"):
-        return _as_bool(name, v)
-    if typ.startswith("str"):
-        return _as_str(name, v)
-    raise AssertionError(f"unhandled field type {typ} for {name}")  # programming error
-
-
-# --------------------------------------------------------------------------------------------
-# Semantic validation
-# --------------------------------------------------------------------------------------------
-
-
-def _positive(name: str, x: float | None):
-    if x is not None and not x > 0:
-        raise ConfigError(name, f"must be > 0, got {x!r}")
-
-
-def _choice(name: str, x: str, choices):
-    if x not in choices:
-        raise ConfigError(name, f"unknown value '{x}'{_suggest(x, choices)}")
-
-
-def _resolve_mesh(name: str, mesh: str, base_dir: str) -> str:
-    p = Path(mesh).expanduser()
-    candidates = [p] if p.is_absolute() else [Path(base_dir) / p, Path.cwd() / p]
-    for c in candidates:
-        if c.is_file():
-            return str(c.resolve())
-    looked = ", ".join(str(c) for c in candidates)
-    raise ConfigError(name, f"mesh file not found: '{mesh}' (looked in: {looked})")
-
-
-def _validate_body(sec: str, b: BodyConfig, base_dir: str) -> BodyConfig:
-    _choice(f"{sec}.shape", b.shape, SHAPES)
-    _positive(f"{sec}.density_kg_m3", b.density_kg_m3)
-    given = {k for k in _SIZE_KEYS if getattr(b, k) is not None}
-    if b.shape == "sphere":
-        if given != {"radius_m"}:
-            raise ConfigError(f"{sec}.radius_m", "a sphere needs exactly 'radius_m' "
-                              f"(got {sorted(given) or 'none'})")
-        _positive(f"{sec}.radius_m", b.radius_m)
-    elif b.shape == "ellipsoid":
-        if given == {"semiaxes_m"}:
-            a, bb, c = b.semiaxes_m
-            for i, x in enumerate(b.semiaxes_m):
-                _positive(f"{sec}.semiaxes_m[{i}]", x)
-            if bb > a or c > bb:
-                raise ConfigError(f"{sec}.semiaxes_m", f"semiaxes must be sorted a >= b >= c "
-                                  f"(body x = long axis, z = short axis), got {list(b.semiaxes_m)}")
-        elif given == {"axis_ratios", "mean_radius_m"}:
-            for i, x in enumerate(b.axis_ratios):
-                if not x >= 1.0:
-                    which = ("a/b", "b/c")[i]
-                    raise ConfigError(f"{sec}.axis_ratios[{i}]", f"axis ratio {which} must be >= 1, got {x!r}")
-            _positive(f"{sec}.mean_radius_m", b.mean_radius_m)
-        else:
-            raise ConfigError(f"{sec}.semiaxes_m", "an ellipsoid needs either 'semiaxes_m' or "
-                              f"'axis_ratios' together with 'mean_radius_m' (got {sorted(given) or 'none'})")
-    else:  # polyhedron
-        if given != {"mesh"}:
-            raise ConfigError(f"{sec}.mesh", f"a polyhedron needs exactly 'mesh' (got {sorted(given) or 'none'})")
-        if b.mesh == DEFAULT_MESH:
-            # keyword: the Didymos primary shape, resolved by fidelity.setup (radar model from
-            # ../shared when present, else polyhedra.shapes.didymos_like_primary())
-            if sec != "primary":
-                raise ConfigError(f"{sec}.mesh", f"mesh = '{DEFAULT_MESH}' (the Didymos primary shape) "
-                                  "is only valid in [primary]; give a mesh file for the secondary")
-            return b
-        b = dataclasses.replace(b, mesh=_resolve_mesh(f"{sec}.mesh", b.mesh, base_dir))
-    return b
-
-
-def body_extent_m(b: BodyConfig) -> float | None:
-    """Largest centre-to-surface distance of an analytic body [m] (None for a mesh)."""
-    if b.shape == "sphere":
-        return b.radius_m
-    if b.shape == "ellipsoid":
-        if b.semiaxes_m is not None:
-            return b.semiaxes_m[0]
-        ab, bc = b.axis_ratios
-        bsemi = b.mean_radius_m * (bc / ab) ** (1.0 / 3.0)  # note §A.1
-        return ab * bsemi
-    return None
-
-
-def _check_rotation(name: str, R) -> None:
-    import numpy as np
-
-    M = np.asarray(R, dtype=float)
-    err = float(np.max(np.abs(M.T @ M - np.eye(3))))
-    if err > ORTHOGONALITY_TOL:
-        raise ConfigError(name, f"not a rotation matrix: max|R^T R - I| = {err:.3g} > {ORTHOGONALITY_TOL:g}")
-    if np.linalg.det(M) < 0:
-        raise ConfigError(name, "not a proper rotation (det R = -1, a reflection)")
-
-
-def _validate_dissipation(d) -> None:
-    """Each built-in effect's spec validates its own ``[dissipation]`` keys (the one place those
-    checks are written); a SpecError becomes a ConfigError naming ``dissipation.<key>``."""
-    from mutual_potential.effects import BUILTIN_EFFECTS
-    from mutual_potential.errors import SpecError
-
-    for e in BUILTIN_EFFECTS:
-        try:
-            e.from_config(d, True)
-        except SpecError as err:
-            key = e.config_keys.get(err.field or "")
-            if key is None:
-                raise ConfigError("dissipation", str(err)) from None
-            msg = str(err)
-            if msg.startswith(err.field):
-                msg = msg[len(err.field):].lstrip()
-            raise ConfigError(f"dissipation.{key}", msg) from None
-
-
-def _validate(s: Scenario) -> Scenario:
-    _positive("system.G", s.system.G)
-    primary = _validate_body("primary", s.primary, s.base_dir)
-    secondary = _validate_body("secondary", s.secondary, s.base_dir)
-
-    _validate_dissipation(s.dissipation)
-
-    im = s.impact
-    if im.beta is not None and not im.beta >= 0:
-        raise ConfigError("impact.beta", f"momentum-enhancement factor must be >= 0, got {im.beta!r}")
-    _positive("impact.impactor_mass_kg", im.impactor_mass_kg)
-    _positive("impact.impactor_speed_m_s", im.impactor_speed_m_s)
-    for k in ("sign_radial", "sign_normal"):
-        if getattr(im, k) not in (1, -1):
-            raise ConfigError(f"impact.{k}", f"must be +1 or -1, got {getattr(im, k)!r}")
-    _choice("impact.formula", im.formula, IMPACT_FORMULAS)
-    if im.delta_v_rth_m_s is not None and im.beta is not None:
-        raise ConfigError("impact.delta_v_rth_m_s", "give either impact.beta (impact geometry of note §E.2) "
-                          "or impact.delta_v_rth_m_s (measured velocity change), not both")
-    if im.secondary_before_axis_ratios is not None:
-        for i, x in enumerate(im.secondary_before_axis_ratios):
-            if not x >= 1.0:
-                raise ConfigError(f"impact.secondary_before_axis_ratios[{i}]",
-                                  f"axis ratio {('a/b', 'b/c')[i]} must be >= 1, got {x!r}")
-        if secondary.shape != "ellipsoid" or secondary.axis_ratios is None:
-            raise ConfigError("impact.secondary_before_axis_ratios", "the reshaping impact needs [secondary] "
-                              "given by axis_ratios + mean_radius_m (the mean radius is kept)")
-
-    it = s.integrator
-    from mutual_potential.integrate import METHODS
-
-    _choice("integrator.method", it.method, tuple(METHODS))
-    for k in ("rtol", "atol"):
-        _positive(f"integrator.{k}", getattr(it, k))
-    for k, lo, hi in (("rtol", MIN_RTOL, MAX_RTOL), ("atol", MIN_ATOL, MAX_ATOL)):
-        v = getattr(it, k)
-        if v < lo:
-            raise ConfigError(f"integrator.{k}", f"impossible tolerance {v:g} < {lo:g} "
-                              "(below float64 round-off of an integration step)")
-        if v > hi:
-            raise ConfigError(f"integrator.{k}", f"tolerance {v:g} is too loose: allowed {lo:g} .. {hi:g} "
-                              "(above 1e-6 one step can exceed the paper's whole-run energy criterion of 5e-7 "
-                              "and the error estimate fails; README 'Scenario reference')")
-    if it.max_steps < 1:
-        raise ConfigError("integrator.max_steps", f"must be >= 1, got {it.max_steps}")
-
-    r = s.run
-    if r.years is not None and r.days is not None:
-        raise ConfigError("run.years", "give either run.years or run.days, not both")
-    _positive("run.years", r.years)
-    _positive("run.days", r.days)
-    for k in ("output_cadence_s", "separation_m", "primary_period_h", "orbit_period_h", "fit_days", "fit_rtol"):
-        _positive(f"run.{k}", getattr(r, k))
-    if r.chunk_samples < 1:
-        raise ConfigError("run.chunk_samples", f"must be >= 1, got {r.chunk_samples}")
-    _choice("run.fit_method", r.fit_method, FIT_METHODS)
-    if r.fit_separation and r.fit_density:
-        raise ConfigError("run.fit_separation", "run.fit_separation (solve the separation for the period) and "
-                          "run.fit_density (solve the density for the period) exclude each other")
-    if r.epoch is not None:
-        from fidelity.epoch import parse_epoch
-
-        try:
-            parse_epoch(r.epoch)
-        except ValueError as exc:
-            raise ConfigError("run.epoch", str(exc)) from None
-    _choice("run.output", r.output, OUTPUT_MODES)
-    _positive("run.envelope_window_s", r.envelope_window_s)
-
-    ini = s.initial_state
-    ext_a, ext_b = body_extent_m(primary), body_extent_m(secondary)
-    if ini.r_m is not None:
-        sep, sep_name = math.sqrt(sum(x * x for x in ini.r_m)), "initial_state.r_m"
-    else:
-        sep, sep_name = r.separation_m, "run.separation_m"
-    if ext_a is not None and ext_b is not None and sep <= ext_a + ext_b:
-        raise ConfigError(sep_name, f"secondary inside the primary: separation {sep:.6g} m <= "
-                          f"R_A + max semiaxis of B = {ext_a + ext_b:.6g} m")
-    for k in ("R_primary", "R_secondary"):
-        if getattr(ini, k) is not None:
-            _check_rotation(f"initial_state.{k}", getattr(ini, k))
-
-    from mutual_potential.expansion import MAX_ORDER, MIN_ORDER
-
-    if not MIN_ORDER <= s.hifi.order <= MAX_ORDER:
-        raise ConfigError("hifi.order", f"expansion order must be in {MIN_ORDER}..{MAX_ORDER}, got {s.hifi.order}")
-    return dataclasses.replace(s, primary=primary, secondary=secondary)
 
 
 # --------------------------------------------------------------------------------------------
@@ -732,7 +200,7 @@ def parse_scenario(data: Mapping, *, source: str = "<dict>", base_dir: str | os.
     kwargs: dict[str, Any] = {}
     for sec, cls in SECTIONS.items():
         if sec in data:
-            kwargs[sec] = _coerce(sec, cls, data[sec])
+            kwargs[sec] = coerce_section(sec, cls, data[sec])
     for sec in ("primary", "secondary"):
         if sec not in kwargs:
             raise ConfigError(sec, f"section [{sec}] is required")
@@ -744,7 +212,7 @@ def parse_scenario(data: Mapping, *, source: str = "<dict>", base_dir: str | os.
         raise ConfigError("options", f"[options] must be a table, got {opts!r}")
     kwargs["options"] = dict(opts)
     s = Scenario(source=source, base_dir=str(base_dir), **kwargs)
-    return _validate(s)
+    return validate_scenario(s)
 
 
 def builtin_scenarios() -> dict[str, str]:
