@@ -197,6 +197,18 @@ def build_fused_tables(TA, TB, order: int | None = None, tables: ExpansionTables
     return _build_cached(N, TA.tobytes(), TB.tobytes())
 
 
+def _pack_blocks(hdr: np.ndarray, dtype, start: int, blocks) -> list:
+    """The arrays of ``blocks`` ((header index, array), ...) flattened as ``dtype``, in order; the offset
+    of each in their concatenation (first one at ``start``) is written to ``hdr[header index]``."""
+    parts, o = [], start
+    for key, arr in blocks:
+        arr = np.ascontiguousarray(arr, dtype=dtype).ravel()
+        hdr[key] = o
+        parts.append(arr)
+        o += arr.size
+    return parts
+
+
 @lru_cache(maxsize=32)
 def _build_cached(N: int, ta_bytes: bytes, tb_bytes: bytes) -> FusedTables:
     TA = np.frombuffer(ta_bytes, dtype=np.float64).reshape((N + 1,) * 3)
@@ -271,51 +283,22 @@ def _build_cached(N: int, ta_bytes: bytes, tb_bytes: bytes) -> FusedTables:
     work = _kf.W_SCRATCH + 12 * n1 + n1 + 1
     if dR >= 0:
         work += 9 * (dR + 1) + 3 * KR + n_rb + nT
-    ints: list = []
-    floats: list = []
     hdr = np.zeros(_kf.N_HEADER, dtype=np.int64)
     hdr[_kf.H_N], hdr[_kf.H_DROT], hdr[_kf.H_KR] = N, dR, KR
     hdr[_kf.H_NT], hdr[_kf.H_NRB], hdr[_kf.H_WORK] = nT, n_rb, work
-    pos_i = [_kf.N_HEADER]
-    pos_f = [0]
-
-    def put_i(arr):
-        arr = np.ascontiguousarray(arr, dtype=np.int64).ravel()
-        o = pos_i[0]
-        ints.append(arr)
-        pos_i[0] += arr.size
-        return o
-
-    def put_f(arr):
-        arr = np.ascontiguousarray(arr, dtype=np.float64).ravel()
-        o = pos_f[0]
-        floats.append(arr)
-        pos_f[0] += arr.size
-        return o
-
-    hdr[_kf.H_KA] = pa_coef.size
-    hdr[_kf.H_PA_EXP] = put_i(pa_exp)
-    hdr[_kf.H_KB] = pb_coef.size
-    hdr[_kf.H_PB_EXP] = put_i(pb_exp)
-    hdr[_kf.H_NG] = len(gexp)
-    hdr[_kf.H_MG_EXP] = put_i(np.array(gexp, dtype=np.int64).reshape(-1, 4))
-    hdr[_kf.H_MG_START] = put_i(gstart)
-    hdr[_kf.H_KM] = len(mcoef)
-    hdr[_kf.H_MT_SLOT] = put_i(mslot)
-    hdr[_kf.H_NJ] = len(tq_slot)
-    hdr[_kf.H_TQ_SLOT] = put_i(tq_slot)
-    hdr[_kf.H_TQ_NB] = put_i(np.array(tq_nb, dtype=np.int64).reshape(-1, 6))
-    hdr[_kf.H_N1] = op1.shape[0]
-    hdr[_kf.H_OP1] = put_i(op1)
-    hdr[_kf.H_N23] = op23.shape[0]
-    hdr[_kf.H_OP23] = put_i(op23)
-    hdr[_kf.H_RMONO] = put_i(rmono)
-    hdr[_kf.H_PA_COEF] = put_f(pa_coef)
-    hdr[_kf.H_PB_COEF] = put_f(pb_coef)
-    hdr[_kf.H_MT_COEF] = put_f(mcoef)
-    hdr[_kf.H_TQ_MUL] = put_f(np.array(tq_mul, dtype=np.float64).reshape(-1, 6))
-    hdr[_kf.H_TBV] = put_f(tbv)
-    hdr[_kf.H_RCOEF] = put_f(rcoef)
+    for key, n in ((_kf.H_KA, pa_coef.size), (_kf.H_KB, pb_coef.size), (_kf.H_NG, len(gexp)),
+                   (_kf.H_KM, len(mcoef)), (_kf.H_NJ, len(tq_slot)), (_kf.H_N1, op1.shape[0]),
+                   (_kf.H_N23, op23.shape[0])):
+        hdr[key] = n
+    # the int blocks follow the header in fi (offsets from its start), the float blocks start ff
+    ints = _pack_blocks(hdr, np.int64, _kf.N_HEADER, (
+        (_kf.H_PA_EXP, pa_exp), (_kf.H_PB_EXP, pb_exp), (_kf.H_MG_EXP, np.array(gexp, dtype=np.int64).reshape(-1, 4)),
+        (_kf.H_MG_START, gstart), (_kf.H_MT_SLOT, mslot), (_kf.H_TQ_SLOT, tq_slot),
+        (_kf.H_TQ_NB, np.array(tq_nb, dtype=np.int64).reshape(-1, 6)), (_kf.H_OP1, op1), (_kf.H_OP23, op23),
+        (_kf.H_RMONO, rmono)))
+    floats = _pack_blocks(hdr, np.float64, 0, (
+        (_kf.H_PA_COEF, pa_coef), (_kf.H_PB_COEF, pb_coef), (_kf.H_MT_COEF, mcoef),
+        (_kf.H_TQ_MUL, np.array(tq_mul, dtype=np.float64).reshape(-1, 6)), (_kf.H_TBV, tbv), (_kf.H_RCOEF, rcoef)))
     fi = np.concatenate([hdr] + ints)
     ff = np.concatenate(floats + [np.zeros(1)])   # never empty
     return FusedTables(order=N, n_general=tab.n_terms, n_pure_a=int(pa_coef.size), n_pure_b=int(pb_coef.size),

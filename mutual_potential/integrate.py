@@ -196,6 +196,22 @@ def _first_step(model, t0, y0, f0, rtol, atol_v) -> float:
                                    np.ascontiguousarray(atol_v)))
 
 
+def _start_f_h(rhs, first_step, t, x, args, f, h):
+    """Start values of a DOP853 chunk in the integrated variables ``x``: the derivative ``f`` at
+    (t, x) (evaluated with ``rhs`` when None, i.e. not carried over from the previous chunk) and the
+    step ``h`` (``first_step(f)``, Hairer's initial step, when not > 0). Returns (f, h, number of rhs
+    evaluations spent)."""
+    nfev = 0
+    if f is None:
+        f = np.empty(x.size)
+        rhs(t, x, args, f)
+        nfev = 1
+    if not (h > 0.0):
+        h = first_step(f)
+        nfev += 1
+    return f, h, nfev
+
+
 def initial_state(model, y0, t0: float = 0.0, rtol: float = DEFAULT_RTOL,
                   atol: float = DEFAULT_ATOL) -> IntegratorState:
     """IntegratorState at (t0, y0) with the atol scale of y0 and Hairer's first step."""
@@ -301,15 +317,8 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
         f, has_pend = None, False
         if ts[0] < state.t:
             raise IntegrationError(f"t_samples start at {ts[0]!r}, before the state time {state.t!r}")
-    nfev0 = 0
-    if f is None:
-        f = np.empty(N_STATE)
-        model.rhs(state.t, y, model.args, f)
-        nfev0 = 1
-    h = state.h
-    if not (h > 0.0):
-        h = _first_step(model, float(state.t), y, f, rtol, atol * sc)
-        nfev0 += 1
+    f, h, nfev0 = _start_f_h(model.rhs, lambda f_: _first_step(model, float(state.t), y, f_, rtol, atol * sc),
+                             state.t, y, model.args, f, state.h)
     pF, pY, Y, y_end, f_end, yold_end, F_end = _dense_buffers(state, has_pend, N_STATE, ts.size)
     drv = model.chunk_driver
     if drv is not None:
@@ -339,7 +348,6 @@ def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pe
     sc = atol_scale(state.y) if state.scale is None else np.asarray(state.scale, float)
     y_ref = np.ascontiguousarray(state.y, dtype=np.float64)
     n = form.n
-    nfev0 = 0
     if state.z is not None:
         z = np.ascontiguousarray(state.z, dtype=np.float64)
         f = state.f
@@ -350,14 +358,9 @@ def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pe
         if ts[0] < state.t:
             raise IntegrationError(f"t_samples start at {ts[0]!r}, before the state time {state.t!r}")
     atol_v = np.ascontiguousarray(atol * form.scale(sc))
-    if f is None:
-        f = np.empty(n)
-        form.rhs(state.t, z, model.args, f)
-        nfev0 = 1
-    h = state.h
-    if not (h > 0.0):
-        h = float(form.step_driver(model.args, float(state.t), z, f, float(rtol), atol_v))
-        nfev0 += 1
+    f, h, nfev0 = _start_f_h(form.rhs, lambda f_: float(form.step_driver(model.args, float(state.t), z, f_,
+                                                                         float(rtol), atol_v)),
+                             state.t, z, model.args, f, state.h)
     pF, pY, Z, z_end, f_end, zold_end, F_end = _dense_buffers(state, has_pend, n, ts.size)
     (status, nw, t_end, h_end, nfev, nacc, nrej, t_old, h_last) = form.chunk_driver(
         model.args, float(state.t), z, np.ascontiguousarray(f), float(h), ts,

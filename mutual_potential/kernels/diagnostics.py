@@ -38,6 +38,16 @@ DIAG_COLUMNS = (
 N_DIAG = len(DIAG_COLUMNS)
 
 
+@njit(cache=True, inline="always")
+def _acos_clamped(c):
+    """acos(c) [rad] with c clamped to [-1, 1] (a cosine from a ratio of norms can exceed 1 by rounding)."""
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    return math.acos(c)
+
+
 @njit(cache=True)
 def diagnostics_kernel(Y, Vpot, G, MA, MB, IA, IB, sync_sign, out):
     """Fill out (n, N_DIAG) with the DIAG_COLUMNS of every sample (see module docstring)."""
@@ -78,12 +88,7 @@ def diagnostics_kernel(Y, Vpot, G, MA, MB, IA, IB, sync_sign, out):
         out[k, 2] = t3
         # libration (B components of d = primary relative to secondary)
         dx, dy, dz = mtv_s(RB, -rx, -ry, -rz)
-        c = dx / r
-        if c > 1.0:
-            c = 1.0
-        elif c < -1.0:
-            c = -1.0
-        out[k, 3] = math.acos(c)
+        out[k, 3] = _acos_clamped(dx / r)
         out[k, 4] = -math.atan2(dy, dx)
         out[k, 5] = r
         # osculating elements
@@ -92,12 +97,7 @@ def diagnostics_kernel(Y, Vpot, G, MA, MB, IA, IB, sync_sign, out):
         ex, ey, ez = cx / mu - rx / r, cy / mu - ry / r, cz / mu - rz / r
         out[k, 6] = a
         out[k, 7] = math.sqrt(ex * ex + ey * ey + ez * ez)
-        ci = hz / hn
-        if ci > 1.0:
-            ci = 1.0
-        elif ci < -1.0:
-            ci = -1.0
-        out[k, 8] = math.acos(ci)
+        out[k, 8] = _acos_clamped(hz / hn)
         # energies
         V = Vpot[k]
         Eorb = 0.5 * m * v2 + V

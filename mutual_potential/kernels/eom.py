@@ -27,6 +27,27 @@ from .rigid import euler_s
 
 
 @njit(cache=True, inline="always")
+def _put3(out, i, v):
+    """out[i:i + 3] = v (a 3-tuple)."""
+    out[i] = v[0]
+    out[i + 1] = v[1]
+    out[i + 2] = v[2]
+
+
+@njit(cache=True, inline="always")
+def _put_body_rates(out, iq, iw, q, w, I, M):
+    """The rigid-body rows of one body into ``out``: ``q' = 1/2 q (x) (0, w)`` at ``out[iq:iq + 4]``
+    and Euler's equations ``I dw/dt = -w x I w + M`` at ``out[iw:iw + 3]`` (q normalised (w, x, y, z),
+    w [rad/s] and M [N m] in the body's principal frame, I its principal moments [kg m^2])."""
+    qd = quat_deriv_s(q[0], q[1], q[2], q[3], w[0], w[1], w[2])
+    out[iq] = qd[0]
+    out[iq + 1] = qd[1]
+    out[iq + 2] = qd[2]
+    out[iq + 3] = qd[3]
+    _put3(out, iw, euler_s(I[0], I[1], I[2], w[0], w[1], w[2], M[0], M[1], M[2]))
+
+
+@njit(cache=True, inline="always")
 def assemble_rhs_s(y, qa, qb, RA, RB, F, MA, MB, m, IA, IB, ep, esum, out):
     """Write dy/dt (20,) into ``out``.
 
@@ -37,12 +58,9 @@ def assemble_rhs_s(y, qa, qb, RA, RB, F, MA, MB, m, IA, IB, ep, esum, out):
     effect parameters and esum: their compiled sum (kernels.effect_chain.make_effects_sum),
     evaluated with C = N.
     """
-    aw, ax, ay, az = qa
-    bw, bx, by, bz = qb
     fx, fy, fz = F
     MAx, MAy, MAz = MA
     MBx, MBy, MBz = MB
-    IA1, IA2, IA3 = IA
     IB1, IB2, IB3 = IB
     rx, ry, rz = y[0], y[1], y[2]
     vx, vy, vz = y[3], y[4], y[5]
@@ -56,31 +74,11 @@ def assemble_rhs_s(y, qa, qb, RA, RB, F, MA, MB, m, IA, IB, ep, esum, out):
         IB1, IB2, IB3, m)
     GAbx, GAby, GAbz = mtv_s(RA, GAx, GAy, GAz)
     GBbx, GBby, GBbz = mtv_s(RB, GBx, GBy, GBz)
-    out[0] = vx
-    out[1] = vy
-    out[2] = vz
+    _put3(out, 0, (vx, vy, vz))
     im = 1.0 / m
-    out[3] = fx * im + tgx
-    out[4] = fy * im + tgy
-    out[5] = fz * im + tgz
-    qad = quat_deriv_s(aw, ax, ay, az, wax, way, waz)
-    out[6] = qad[0]
-    out[7] = qad[1]
-    out[8] = qad[2]
-    out[9] = qad[3]
-    da = euler_s(IA1, IA2, IA3, wax, way, waz, MAx + GAbx, MAy + GAby, MAz + GAbz)
-    out[10] = da[0]
-    out[11] = da[1]
-    out[12] = da[2]
-    qbd = quat_deriv_s(bw, bx, by, bz, wbx, wby, wbz)
-    out[13] = qbd[0]
-    out[14] = qbd[1]
-    out[15] = qbd[2]
-    out[16] = qbd[3]
-    db = euler_s(IB1, IB2, IB3, wbx, wby, wbz, MBx + GBbx + Nx, MBy + GBby + Ny, MBz + GBbz + Nz)
-    out[17] = db[0]
-    out[18] = db[1]
-    out[19] = db[2]
+    _put3(out, 3, (fx * im + tgx, fy * im + tgy, fz * im + tgz))
+    _put_body_rates(out, 6, 10, qa, (wax, way, waz), IA, (MAx + GAbx, MAy + GAby, MAz + GAbz))
+    _put_body_rates(out, 13, 17, qb, (wbx, wby, wbz), IB, (MBx + GBbx + Nx, MBy + GBby + Ny, MBz + GBbz + Nz))
 
 
 _IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
@@ -113,7 +111,6 @@ def assemble_bframe_rhs_s(z, F, MB, m, IA, IB, ep, esum, out):
     normalised qB; frame-covariant kernels, note §B.2) and return torques and accelerations in B.
     """
     fx, fy, fz = F
-    MBx, MBy, MBz = MB
     IB1, IB2, IB3 = IB
     rx, ry, rz = z[0], z[1], z[2]
     vx, vy, vz = z[3], z[4], z[5]
@@ -126,25 +123,12 @@ def assemble_bframe_rhs_s(z, F, MB, m, IA, IB, ep, esum, out):
         ep, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbx, wby, wbz, _IDENTITY,
         IB1, IB2, IB3, m)
     cx, cy, cz = cross_s(wbx, wby, wbz, rx, ry, rz)
-    out[0] = vx - cx
-    out[1] = vy - cy
-    out[2] = vz - cz
+    _put3(out, 0, (vx - cx, vy - cy, vz - cz))
     im = 1.0 / m
     cx, cy, cz = cross_s(wbx, wby, wbz, vx, vy, vz)
-    out[3] = fx * im + tgx - cx
-    out[4] = fy * im + tgy - cy
-    out[5] = fz * im + tgz - cz
+    _put3(out, 3, (fx * im + tgx - cx, fy * im + tgy - cy, fz * im + tgz - cz))
     iA = 1.0 / IA
     gx, gy, gz = mv_s(RB, GAx, GAy, GAz)
-    out[6] = gx * iA
-    out[7] = gy * iA
-    out[8] = gz * iA
-    db = euler_s(IB1, IB2, IB3, wbx, wby, wbz, MBx + GBx + Nx, MBy + GBy + Ny, MBz + GBz + Nz)
-    out[9] = db[0]
-    out[10] = db[1]
-    out[11] = db[2]
-    qb = quat_deriv_s(bw, bx, by, bz, wbx, wby, wbz)
-    out[12] = qb[0]
-    out[13] = qb[1]
-    out[14] = qb[2]
-    out[15] = qb[3]
+    _put3(out, 6, (gx * iA, gy * iA, gz * iA))
+    _put_body_rates(out, 12, 9, (bw, bx, by, bz), (wbx, wby, wbz), IB,
+                    (MB[0] + GBx + Nx, MB[1] + GBy + Ny, MB[2] + GBz + Nz))

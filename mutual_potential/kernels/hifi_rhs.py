@@ -35,6 +35,7 @@ from numba import njit
 
 from .eom import assemble_rhs_s
 from .frames import dcm_from_quat_s, mtv_s, mv_s
+from .guard import GUARD_NONFINITE, GUARD_OK, separation_guard_s  # noqa: F401 (re-exported)
 from .mutual_fused import W_C, W_DVDR, W_MA, W_MB, W_RA
 
 HP_G = 0         # gravitational constant [m^3 kg^-1 s^-2]
@@ -44,8 +45,6 @@ HP_IB = 5        # 5..7: principal moments of B [kg m^2]
 HP_RLIM = 8      # convergence limit of the expansion = bounding radius A + bounding radius B [m]
 N_HIFI_PARAMS = 9
 
-GUARD_OK = 0
-GUARD_NONFINITE = 2
 GUARD_CONVERGENCE = 11
 
 
@@ -173,10 +172,4 @@ def hifi_guard(t, y, args):
     (note §D.5) converges for every pair of mass elements only while ``|R| > r_A + r_B``; below that
     the truncated potential is no longer guaranteed to approximate the true one. The same limit also
     catches contact and collision (bodies overlapping requires ``|R| < r_A + r_B``)."""
-    for i in range(y.size):
-        if not math.isfinite(y[i]):
-            return GUARD_NONFINITE
-    r = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
-    if r <= args[0][HP_RLIM]:
-        return GUARD_CONVERGENCE
-    return GUARD_OK
+    return separation_guard_s(y, args[0][HP_RLIM], GUARD_CONVERGENCE)

@@ -48,7 +48,7 @@ from .frames import dcm_from_quat_s, mtv_s, mv_s
 from . import dop853 as _dop
 from . import tides as _td
 from .maccullagh import maccullagh_s
-from .simple_rhs import GUARD_COLLISION, GUARD_NONFINITE, GUARD_OK, SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, SP_RCOLL
+from .simple_rhs import SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, simple_guard
 
 N_INTERNAL = 16
 
@@ -71,16 +71,10 @@ def bframe_rhs(t, z, args, out):
     bframe_rhs_with(_ec.builtin_sum, t, z, args, out)
 
 
-@njit(cache=True)
-def bframe_guard(t, z, args):
-    """Stop code as simple_rhs.simple_guard: 0 ok, 2 non-finite, 10 collision (|r| <= R_A + max semiaxis)."""
-    for i in range(z.size):
-        if not math.isfinite(z[i]):
-            return GUARD_NONFINITE
-    r = math.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
-    if r <= args[0][SP_RCOLL]:
-        return GUARD_COLLISION
-    return GUARD_OK
+#: Stop code of the secondary-frame form: simple_rhs.simple_guard itself (0 ok, 2 non-finite,
+#: 10 collision): it tests every component for finiteness and the norm of the first three, and
+#: ``|r| = |R|`` (z[0:3] is R in B components).
+bframe_guard = simple_guard
 
 
 @njit(cache=True)

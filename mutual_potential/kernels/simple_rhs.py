@@ -31,6 +31,7 @@ from numba import njit
 from . import effect_chain as _ec
 from .eom import assemble_rhs_s
 from .frames import dcm_from_quat_s, mv_s, mtv_s
+from .guard import GUARD_NONFINITE, GUARD_OK, separation_guard_s  # noqa: F401 (re-exported)
 from .maccullagh import maccullagh_s
 
 SP_MUA = 0       # G M_A [m^3 s^-2]
@@ -41,8 +42,6 @@ SP_IB = 6        # 6..8: principal moments of B (A <= B <= C) [kg m^2]
 SP_RCOLL = 9     # collision distance R_A + largest semiaxis of B [m]
 N_SYS_PARAMS = 10
 
-GUARD_OK = 0
-GUARD_NONFINITE = 2
 GUARD_COLLISION = 10
 
 
@@ -84,13 +83,7 @@ def simple_rhs(t, y, args, out):
 @njit(cache=True)
 def simple_guard(t, y, args):
     """Stop code: 0 ok, 2 non-finite state, 10 collision (|R| <= R_A + largest semiaxis of B)."""
-    for i in range(y.size):
-        if not math.isfinite(y[i]):
-            return GUARD_NONFINITE
-    r = math.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
-    if r <= args[0][SP_RCOLL]:
-        return GUARD_COLLISION
-    return GUARD_OK
+    return separation_guard_s(y, args[0][SP_RCOLL], GUARD_COLLISION)
 
 
 @njit(cache=True)
