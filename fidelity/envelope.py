@@ -279,10 +279,10 @@ def write_envelope_atomic(path: str | os.PathLike, env: Mapping[str, np.ndarray]
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from fidelity.output import COLUMN_DOCS, _tmp_name
+    from fidelity.io_util import atomic_path
+    from fidelity.output import COLUMN_DOCS
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fields, arrays = [], []
     for name in envelope_column_names(columns):
         if name == "n_samples":
@@ -300,13 +300,8 @@ def write_envelope_atomic(path: str | os.PathLike, env: Mapping[str, np.ndarray]
     meta = {"units": "SI", "contract": "fidelity envelope (fidelity/envelope.py)",
             "envelope": json.dumps({"window_s": float(window_s), "t0_s": float(t0_s), "columns": list(columns)})}
     table = pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
-    tmp = _tmp_name(path)
-    try:
+    with atomic_path(path) as tmp:
         pq.write_table(table, tmp, compression="zstd")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

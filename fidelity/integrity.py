@@ -237,14 +237,15 @@ def _sha_cached(p: Path, use_cache: bool = True) -> str:
 
 
 def record_part(out_dir: str | os.PathLike, first_chunk: int, last_chunk: int, table: Mapping[str, np.ndarray],
-                state) -> None:
+                state, sha256: str | None = None) -> None:
     """Write the manifest entry of the part file just written for chunks ``first_chunk..last_chunk``.
 
     A part holds whole consecutive chunks (fidelity.run buffers them) and is named by its first
     chunk. Call right after the part file is in place and before the checkpoint: first and last
     chunk (inclusive), rows, first/last time (``float.hex``), byte size and SHA-256 of the part
     file, and the exact integrator state after its last chunk (used by :func:`repair_run` and to
-    cross-check the checkpoint).
+    cross-check the checkpoint). ``sha256``: the hash of the bytes the caller has just written
+    (computed from them in memory, so the file is not read back), else the file is hashed.
     """
     from fidelity.output import encode_integrator_state, part_path, write_json_atomic
 
@@ -252,11 +253,15 @@ def record_part(out_dir: str | os.PathLike, first_chunk: int, last_chunk: int, t
         raise ValueError(f"bad chunk range {first_chunk}..{last_chunk}")
     p = part_path(out_dir, first_chunk)
     t = np.asarray(table["t_s"])
+    if sha256 is None:
+        sha256 = _sha_cached(p, use_cache=False)
+    else:  # the file as written by this process: its stat and hash (verify_parts trusts own writes)
+        _VERIFIED[str(p.resolve())] = (*_stat_key(p), sha256)
     write_json_atomic(sidecar_path(out_dir, first_chunk), {
         "sidecar_version": SIDECAR_VERSION, "index": int(first_chunk), "first_chunk": int(first_chunk),
         "last_chunk": int(last_chunk), "file": p.name, "rows": int(t.size),
         "t_first_s": float(t[0]).hex() if t.size else None, "t_last_s": float(t[-1]).hex() if t.size else None,
-        "bytes": p.stat().st_size, "sha256": _sha_cached(p, use_cache=False), "state": encode_integrator_state(state)})
+        "bytes": p.stat().st_size, "sha256": sha256, "state": encode_integrator_state(state)})
 
 
 def _read_sidecar(out: Path, i: int) -> dict:

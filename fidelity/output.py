@@ -14,15 +14,18 @@ numbers (DESIGN.md "Integration API").
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
-import tempfile
 from pathlib import Path
+from collections.abc import Mapping as _MappingABC
 from typing import Any, Iterator, Mapping
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from fidelity.io_util import atomic_path, read_json, tmp_name, write_json_atomic  # noqa: F401 (re-exported)
+
+_tmp_name = tmp_name  # old private name (fidelity.envelope used it)
 
 __all__ = [
     "COLUMNS",
@@ -31,14 +34,18 @@ __all__ = [
     "empty_table",
     "concat_tables",
     "write_parquet_atomic",
+    "encode_parquet",
     "read_parquet",
+    "ParquetColumns",
     "write_json_atomic",
     "read_json",
     "part_path",
     "list_parts",
     "consolidate_parts",
+    "decode_parquet",
     "iter_parts",
     "TimeseriesWriter",
+    "EncodedTable",
     "PART_WRITE_OPTIONS",
     "TIMESERIES_WRITE_OPTIONS",
     "encode_value",
@@ -131,36 +138,17 @@ def concat_tables(tables) -> dict[str, np.ndarray]:
     return {c: np.concatenate([tb[c] for tb in tables]) for c in COLUMNS}
 
 
-def _umask() -> int:
-    """The process umask (read by setting and restoring it; there is no read-only call)."""
-    m = os.umask(0o022)
-    os.umask(m)
-    return m
-
-
-def _tmp_name(path: Path) -> Path:
-    """A fresh temporary file next to ``path``, with the permissions a plain ``open`` would give
-    (0666 & ~umask: group-readable on a shared cluster with umask 002/022), not mkstemp's 0600."""
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        if hasattr(os, "fchmod"):
-            os.fchmod(fd, 0o666 & ~_umask())
-    finally:
-        os.close(fd)
-    return Path(name)
-
-
 #: Parquet writer options: float columns BYTE_STREAM_SPLIT-encoded (a standard Parquet encoding that
 #: groups the bytes of each float by significance) then snappy-compressed: 217 B/row against 328
 #: uncompressed and 274 with snappy alone, for the same CPU time as writing uncompressed (measured on
 #: a 600-s-cadence run, process CPU time; README "Benchmarks"). Dictionary encoding of float columns
-#: (pyarrow's default) costs ~10x the write time and gains nothing on these columns. Parts carry no
-#: statistics (temporary, read back only by a resume); timeseries.parquet has min/max statistics of
-#: ``t_s`` only (readers can skip row groups by time).
-PART_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False, "use_byte_stream_split": True,
-                      "write_statistics": False}
+#: (pyarrow's default) costs ~10x the write time and gains nothing on these columns.
+#: timeseries.parquet has min/max statistics of ``t_s`` only (readers can skip row groups by time).
 TIMESERIES_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False, "use_byte_stream_split": True,
                             "write_statistics": ["t_s"]}
+#: Parts are encoded with the timeseries options: their encoded row groups are copied into
+#: timeseries.parquet as they are (fidelity.pqcat), so every sample is encoded once.
+PART_WRITE_OPTIONS = TIMESERIES_WRITE_OPTIONS
 
 
 def _arrow_table(table: Mapping[str, np.ndarray]) -> pa.Table:
@@ -168,58 +156,89 @@ def _arrow_table(table: Mapping[str, np.ndarray]) -> pa.Table:
                                 schema=_schema())
 
 
+class EncodedTable(dict):
+    """A column dict together with its encoding as a complete Parquet file (``parquet``: bytes-like,
+    written with ``parquet_options``): :func:`write_parquet_atomic` and :class:`TimeseriesWriter`
+    write those bytes instead of encoding the columns again (every sample is encoded once)."""
+
+    def __init__(self, table: Mapping[str, np.ndarray], **options):
+        super().__init__(table)
+        self.parquet_options = dict(options or TIMESERIES_WRITE_OPTIONS)
+        self.parquet = encode_parquet(table, **self.parquet_options)
+
+
+def _encoding_of(table, options: Mapping) -> Any:
+    """The Parquet bytes of an :class:`EncodedTable` if they were written with ``options`` (or no
+    options asked for), else None."""
+    enc = getattr(table, "parquet", None)
+    if enc is not None and (not options or dict(options) == table.parquet_options):
+        return enc
+    return None
+
+
+def encode_parquet(table: Mapping[str, np.ndarray], **options) -> "pa.Buffer":
+    """The bytes of a complete Parquet file of a column dict (in memory; ``options`` for
+    ``pyarrow.parquet.write_table``, default :data:`TIMESERIES_WRITE_OPTIONS`)."""
+    sink = pa.BufferOutputStream()
+    pq.write_table(_arrow_table(table), sink, **(options or TIMESERIES_WRITE_OPTIONS))
+    return sink.getvalue()
+
+
 def write_parquet_atomic(path: str | os.PathLike, table: Mapping[str, np.ndarray], **options) -> Path:
     """Write a column dict as Parquet via a temporary file and ``os.replace``.
 
-    ``options`` go to ``pyarrow.parquet.write_table`` (default :data:`TIMESERIES_WRITE_OPTIONS`).
+    ``options`` go to ``pyarrow.parquet.write_table`` (default :data:`TIMESERIES_WRITE_OPTIONS`); an
+    :class:`EncodedTable` encoded with these options is written as its bytes.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    arrow = _arrow_table(table)
-    tmp = _tmp_name(path)
-    try:
-        pq.write_table(arrow, tmp, **(options or TIMESERIES_WRITE_OPTIONS))
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    enc = _encoding_of(table, options)
+    with atomic_path(path) as tmp:
+        if enc is not None:
+            with open(tmp, "wb") as fh:
+                fh.write(enc)
+        else:
+            pq.write_table(_arrow_table(table), tmp, **(options or TIMESERIES_WRITE_OPTIONS))
+    return Path(path)
 
 
 class TimeseriesWriter:
     """Streaming, atomic writer of ``timeseries.parquet``: one row group per :meth:`write` call.
 
-    Rows go to a temporary file in the target's directory (``pyarrow.parquet.ParquetWriter``);
-    :meth:`close` finishes the file and renames it onto ``path`` (``os.replace``), :meth:`abort`
-    deletes it, so ``path`` is either the previous complete file or the new complete one. Memory:
-    one row group (the table passed to :meth:`write`), never the whole run. Also a context
-    manager (aborts on an exception).
+    Each table is encoded as a Parquet file in memory (an :class:`EncodedTable`, e.g. a part the
+    run just wrote, is not encoded again) and its row group is appended to a temporary file in the
+    target's directory (fidelity.pqcat: encoded bytes copied, offsets of the merged footer
+    shifted); :meth:`close` writes the footer and renames the file onto ``path`` (``os.replace``),
+    :meth:`abort` deletes it, so ``path`` is either the previous complete file or the new complete
+    one. Memory: one row group, never the whole run. Also a context manager (aborts on an
+    exception).
     """
 
     def __init__(self, path: str | os.PathLike, **options):
+        from fidelity.pqcat import ParquetConcatWriter
+
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = _tmp_name(self.path)
+        self.options = dict(options or TIMESERIES_WRITE_OPTIONS)
+        self._w = ParquetConcatWriter(self.path)
+        self.tmp = self._w.tmp
         self.n_rows = 0
-        self._w = pq.ParquetWriter(self.tmp, _schema(), **(options or TIMESERIES_WRITE_OPTIONS))
 
     def write(self, table: Mapping[str, np.ndarray]) -> None:
         n = int(np.asarray(table["t_s"]).size)
         if n:
-            self._w.write_table(_arrow_table(table))
-            self.n_rows += n
+            self.write_encoded(_encoding_of(table, self.options) or encode_parquet(table, **self.options), n)
+
+    def write_encoded(self, data, n_rows: int) -> None:
+        """Append the row groups of ``data``, a complete encoded Parquet file of ``n_rows`` rows of
+        this schema (e.g. a part file's bytes)."""
+        self._w.append(data)
+        self.n_rows += int(n_rows)
 
     def close(self) -> Path:
-        self._w.close()
-        os.replace(self.tmp, self.path)
-        return self.path
+        if self.n_rows == 0:   # no samples: a valid file with the schema and no rows
+            self._w.append(encode_parquet(empty_table(), **self.options))
+        return self._w.close()
 
     def abort(self) -> None:
-        try:
-            self._w.close()
-        finally:
-            if self.tmp.exists():
-                self.tmp.unlink()
+        self._w.abort()
 
     def __enter__(self):
         return self
@@ -232,45 +251,39 @@ class TimeseriesWriter:
         return False
 
 
+class ParquetColumns(_MappingABC):
+    """Read-only column mapping of a Parquet file: a column is read when first accessed (then cached).
+
+    ``RunResult.table`` of a run with an output directory, so a 10^7-sample run is not loaded unless
+    the caller asks for its columns (``res.table["e"]`` reads only ``e``)."""
+
+    def __init__(self, path: Path):
+        import pyarrow.parquet as pq
+
+        self.path = Path(path)
+        self._names = tuple(pq.read_schema(self.path).names)
+        self._cache: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self._cache:
+            if key not in self._names:
+                raise KeyError(key)
+            import pyarrow.parquet as pq
+
+            self._cache[key] = pq.read_table(self.path, columns=[key]).column(key).to_numpy()
+        return self._cache[key]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+
 def read_parquet(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a time-series Parquet file into a column dict of float64 arrays."""
     tb = pq.read_table(path)
     return {c: tb.column(c).to_numpy() for c in tb.column_names}
-
-
-def write_json_atomic(path: str | os.PathLike, obj: Any) -> Path:
-    """Write JSON (indented) via a temporary file and ``os.replace``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _tmp_name(path)
-    try:
-        with open(tmp, "w") as fh:
-            json.dump(obj, fh, indent=2, sort_keys=False, default=_json_default)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    if dataclasses.is_dataclass(o):
-        return dataclasses.asdict(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def read_json(path: str | os.PathLike) -> Any:
-    with open(path) as fh:
-        return json.load(fh)
 
 
 def part_path(out_dir: str | os.PathLike, index: int) -> Path:
@@ -293,21 +306,31 @@ def iter_parts(parts) -> "Iterator[dict[str, np.ndarray]]":
 
 
 def consolidate_parts(out_dir: str | os.PathLike, n_parts: int | None = None, sinks=()) -> int:
-    """Stream the part files (all, or the first ``n_parts`` in chunk order) into
-    ``DIR/timeseries.parquet`` (atomically, one row group per part) and return the number of rows.
+    """Assemble ``DIR/timeseries.parquet`` from the part files (all, or the first ``n_parts`` in chunk
+    order) atomically, one row group per part, and return the number of rows.
 
-    Only one part is in memory at a time; each part table is also passed to every ``sink(table)``
-    (e.g. the summary statistics and the envelope reducer), so one read of the parts serves all.
+    The parts' encoded row groups are copied as they are (:class:`TimeseriesWriter`,
+    fidelity.pqcat: nothing is decoded or re-encoded for the file). Each part is decoded once only
+    when ``sinks`` are given, and its table passed to every ``sink(table)`` (e.g. the summary
+    statistics and the envelope reducer); one part is in memory at a time.
     """
     parts = list_parts(out_dir)
     if n_parts is not None:
         parts = parts[:n_parts]
     with TimeseriesWriter(Path(out_dir) / "timeseries.parquet") as w:
-        for tb in iter_parts(parts):
-            w.write(tb)
+        for p in parts:
+            data = p.read_bytes()
+            tb = decode_parquet(data) if sinks else None
+            w.write_encoded(data, pq.read_metadata(pa.BufferReader(data)).num_rows if tb is None else tb["t_s"].size)
             for sink in sinks:
                 sink(tb)
     return w.n_rows
+
+
+def decode_parquet(data) -> dict[str, np.ndarray]:
+    """Column dict (float64 arrays) of an encoded Parquet file held in memory."""
+    tb = pq.read_table(pa.BufferReader(data))
+    return {c: tb.column(c).to_numpy() for c in tb.column_names}
 
 
 # ------------------------------------------------------------------------ exact serialisation
