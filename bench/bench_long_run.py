@@ -71,35 +71,46 @@ def run_once(years: float, cadence: float | None, output: str, limit_gb: float, 
     return rec
 
 
-def sample_path(n_samples: int, chunk: int = 2048) -> dict:
+def sample_path(n_samples: int, threaded: bool | None = None) -> dict:
     """Throughput of the driver's sample path alone (no integration): chunk tables of the 41
-    output columns (values from a real 1-day run, tiled) through the part buffer, the part files,
-    timeseries.parquet, the envelope and the summary statistics (fidelity.run._PartBuffer and
-    _SampleSinks, the objects the driver uses)."""
+    output columns (values from a real 1-day run, tiled, on the 600-s grid of a run of
+    ``n_samples`` samples) through the output-directory sink the driver uses
+    (fidelity.runfiles.RunFiles: part files, manifest, checkpoints, timeseries.parquet, envelope,
+    summary statistics, final verification). ``threaded``: RunFiles.WRITER_THREAD (default as is)."""
     import numpy as np
 
     from fidelity import run as fr
     from fidelity.config import load_scenario
+    from fidelity.runfiles import RunFiles
+    from fidelity.setup import build_setup
+    from fidelity.sinks import Chunk, RunEnd, RunInfo
+    from mutual_potential.integrate import initial_state
 
-    sc = load_scenario("didymos-stable").with_overrides({"run.days": 1.0})
-    res = fr.run_scenario(sc)
+    base_sc = load_scenario("didymos-stable")
+    res = fr.run_scenario(base_sc.with_overrides({"run.days": 1.0}))
     base = {c: np.asarray(v) for c, v in res.table.items()}
     m = base["t_s"].size
+    sc = base_sc.with_overrides({"run.days": (n_samples - 1) * 600.0 / 86400.0, "run.output_cadence_s": 600.0})
+    setup, mdl = build_setup(sc, "simple")
+    state = initial_state(mdl, setup.y0, 0.0, rtol=sc.integrator.rtol, atol=sc.integrator.atol)
+    chunk = sc.run.chunk_samples
+    n_chunks = fr._n_chunks(sc)
     with tempfile.TemporaryDirectory(prefix="bench-sample-path-") as d:
         out = Path(d)
+        files = RunFiles(out, "bench", state, part_rows=fr.PART_ROWS, part_flush_s=fr.PART_FLUSH_S,
+                         version=fr.CHECKPOINT_VERSION)
+        if threaded is not None:
+            files.WRITER_THREAD = threaded
         c0 = time.process_time()
         t0 = time.perf_counter()
-        sinks = fr._SampleSinks(res.setup, fr.build_setup(sc, "simple")[1], out / "timeseries.parquet")
-        buf = fr._PartBuffer(out, sinks)
+        files.open(RunInfo(setup=setup, model=mdl, model_name="simple", label="simple", n_chunks=n_chunks,
+                           first_chunk=0, t_end_s=(n_samples - 1) * 600.0))
         for i, k in enumerate(range(0, n_samples, chunk)):
             idx = np.arange(k, min(k + chunk, n_samples))
             tb = {c: v[idx % m] for c, v in base.items()}
             tb["t_s"] = idx * 600.0
-            buf.add(i, tb)
-            if buf.due():
-                buf.flush()
-        buf.flush()
-        sinks.close()
+            files.write(Chunk(index=i, n_chunks=n_chunks, t=tb["t_s"], table=tb, status=0, message="ok", state=state))
+        files.close(RunEnd(status="completed", integrator_status=0, message="done", chunks_done=n_chunks, state=state))
         dt = time.perf_counter() - t0
         cpu = time.process_time() - c0
     return {"n_samples": n_samples, "wall_s": dt, "cpu_s": cpu, "samples_per_s": n_samples / dt}

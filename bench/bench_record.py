@@ -58,22 +58,11 @@ def _run(rec, t, models, meshes, batch):
     return time.perf_counter() - t0
 
 
-class _Timed:
-    """Forward to a recorder, adding the time spent in every call to ``self.seconds``."""
+def _Timed(inner):
+    """The recorder ``inner`` with the time spent in its calls in ``.seconds`` (fidelity.record.TimedRecorder)."""
+    from fidelity.record import TimedRecorder
 
-    def __init__(self, inner):
-        self.inner, self.seconds = inner, 0.0
-
-    def __getattr__(self, name):
-        fn = getattr(self.inner, name)
-
-        def call(*a, **k):
-            t0 = time.perf_counter()
-            try:
-                return fn(*a, **k)
-            finally:
-                self.seconds += time.perf_counter() - t0
-        return call
+    return TimedRecorder(inner)
 
 
 def _child(years: float, record: bool, compression: str, work: Path) -> dict:

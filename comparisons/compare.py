@@ -90,21 +90,57 @@ class CompareResult:
         return {"completed": 0, "failed": 3}.get(self.status, 130)
 
 
-def common_initial_state(scenario: Scenario, initial_from: str = "hifi", *, model_options: dict | None = None):
+def common_initial_state(scenario: Scenario, initial_from: str = "hifi", *, model_options: dict | None = None,
+                         built: tuple | None = None):
     """The one initial state of a comparison: ``(y_pre_impact, y0, setup)`` of model ``initial_from``.
 
     ``y_pre_impact``: the synchronous equilibrium of that model's system (note §E.3) with the
     ``[initial_state]`` replacements; ``y0``: after the impact (note §E.2). Both (20,), DESIGN.md layout.
+    ``built``: that model's ``(Setup, Model)`` if already built (fidelity.setup.build_setup).
     """
-    setup, _ = build_setup(scenario, initial_from, model_options=model_options)
+    setup, _ = built if built is not None else build_setup(scenario, initial_from, model_options=model_options)
     return setup.y_pre_impact.copy(), setup.y0.copy(), setup
 
 
-def reference_energies(scenario: Scenario, model: str, y_pre: np.ndarray, *, model_options=None) -> dict:
-    """Each energy column of ``model`` at the pre-impact state [J] (plot normalisation, note §E.9)."""
-    _, mdl = build_setup(scenario, model, model_options=model_options)
+def reference_energies(scenario: Scenario, model: str, y_pre: np.ndarray, *, model_options=None,
+                       built: tuple | None = None) -> dict:
+    """Each energy column of ``model`` at the pre-impact state [J] (plot normalisation, note §E.9);
+    ``built``: the model's ``(Setup, Model)`` if already built."""
+    _, mdl = built if built is not None else build_setup(scenario, model, model_options=model_options)
     tb = table_from_samples(mdl, np.zeros(1), np.asarray(y_pre, float).reshape(1, -1))
     return {c: float(tb[c][0]) for c in tb if c.startswith("energy_")}
+
+
+class _DiffSink:
+    """A fidelity.sinks.RunSink of the second model's run: differences (this chunk - the first
+    model's samples at the same times, :func:`difference_columns`) to ``recorder.log_differences``
+    for every chunk, the failed last one included (asserting that the sample times agree)."""
+
+    def __init__(self, first_table, recorder):
+        self.a, self.rec, self.k0 = first_table, recorder, 0
+
+    def open(self, info) -> None:
+        pass
+
+    def write(self, chunk) -> None:
+        n, k0 = chunk.n_samples, self.k0
+        self.k0 += n
+        m = min(n, self.a["t_s"].size - k0)
+        if m <= 0:
+            return
+        if not np.array_equal(self.a["t_s"][k0:k0 + m], chunk.table["t_s"][:m]):
+            raise AssertionError("sample times differ between the models: the runs are not aligned")
+        self.rec.log_differences(chunk.table["t_s"][:m], difference_columns(self.a, chunk.table, k0, m))
+
+    def close(self, end) -> None:
+        pass
+
+
+def build_setups(scenario: Scenario, models: Sequence[str], model_options: dict | None = None) -> dict:
+    """``{model: (Setup, Model)}``: the one set-up of each distinct model of a comparison, built once
+    (fidelity.setup.build_setup) and used for the initial state, the reference energies, the
+    reference check and the runs."""
+    return {m: build_setup(scenario, m, model_options=model_options) for m in dict.fromkeys(models)}
 
 
 def align(tables: dict) -> np.ndarray:
@@ -209,23 +245,25 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
     out.mkdir(parents=True, exist_ok=True)
     thresholds = M.load_thresholds(thresholds_path)
     t_wall0 = time.monotonic()
+    if initial_from not in ("each",) + models:
+        raise ConfigError("initial_from", f"must be one of the compared models {list(models)} or 'each', "
+                          f"got {initial_from!r}")
+    # one set-up per model for the whole comparison (initial state, energies, reference check, runs)
+    built = build_setups(scenario, models + ((initial_from,) if initial_from != "each" else ()), model_options)
     ref_check = None
     if reference is not None:  # conventions checked on the reference's own states before any work
         from fidelity.reference import consistency
 
-        ref_check = consistency(reference, build_setup(scenario, "hifi", model_options=model_options)[1])
+        hifi = built["hifi"] if "hifi" in built else build_setup(scenario, "hifi", model_options=model_options)
+        ref_check = consistency(reference, hifi[1])
 
-    if initial_from not in ("each",) + models:
-        raise ConfigError("initial_from", f"must be one of the compared models {list(models)} or 'each', "
-                          f"got {initial_from!r}")
     # "each": every model from its own equilibrium + the same impact (the paper's set-up, Meyer+23 §5),
     # which isolates the direct effect of the primary's figure from the initial-state mismatch
-    y_pre, y0, ref_setup = common_initial_state(scenario, models[-1] if initial_from == "each" else initial_from,
-                                                model_options=model_options)
+    first = models[-1] if initial_from == "each" else initial_from
+    y_pre, y0, ref_setup = common_initial_state(scenario, first, built=built[first])
     run_y0 = (None, None) if initial_from == "each" else (y0, y_pre)
-    ref_E = {lab: reference_energies(scenario, m, y_pre if initial_from != "each" else
-                                     common_initial_state(scenario, m, model_options=model_options)[0],
-                                     model_options=model_options)
+    ref_E = {lab: reference_energies(scenario, m, y_pre if initial_from != "each" else built[m][0].y_pre_impact,
+                                     built=built[m])
              for lab, m in zip(labels, models)}
     meta = {"kind": "fidelity compare", "scenario": scenario.name, "fingerprint": scenario.fingerprint(),
             "source": scenario.source, "models": dict(zip(labels, models)), "hifi_order": scenario.hifi.order,
@@ -252,66 +290,29 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
                                state_encoding=mcap_state_encoding,
                                recording_name=f"compare {scenario.name} {labels[0]} vs {labels[1]} "
                                               f"{scenario.run.duration_s / 31557600.0:.3g} yr")
-    rec_time = [0.0]
-
-    class _Timed:
-        """Forward to the MultiRecorder, timing the calls (logging overhead in the report)."""
-
-        def __init__(self, inner):
-            self.inner = inner
-
-        def __getattr__(self, name):
-            fn = getattr(self.inner, name)
-
-            def call(*a, **k):
-                t0 = time.perf_counter()
-                try:
-                    return fn(*a, **k)
-                finally:
-                    rec_time[0] += time.perf_counter() - t0
-            return call
-
     results: dict[str, RunResult] = {}
     status = "completed"
-    diffed = [0]
     interrupted: BaseException | None = None
+    from fidelity.record import TimedRecorder
+
+    rec = TimedRecorder(multi) if multi is not None else None   # recording overhead in the report
     with (multi if multi is not None else contextlib.nullcontext()):
-        rec = _Timed(multi) if multi is not None else None
-        # differences (hifi - simple) go to both files: Rerun /diff, MCAP /diff/state (full-rate
-        # windows) and the /diff envelope over the whole run
-        diff_rec = rec
-
-        def log_diffs(tb_b: dict, k0: int, n: int) -> None:
-            tb_a = results[labels[0]].table
-            m = min(n, tb_a["t_s"].size - k0)
-            if m <= 0 or diff_rec is None:
-                return
-            sl = slice(k0, k0 + m)
-            if not np.array_equal(tb_a["t_s"][sl], tb_b["t_s"][:m]):
-                raise AssertionError("sample times differ between the models: the runs are not aligned")
-            diff_rec.log_differences(tb_b["t_s"][:m], difference_columns(tb_a, tb_b, k0, m))
-            diffed[0] = k0 + m
-
         try:
             if reference is not None and rec is not None:
                 from .reference import record_reference
 
                 record_reference(rec, reference, ref_setup.system)
             for i, (lab, model) in enumerate(zip(labels, models)):
-                offset = [0]
-
-                def cb(info, lab=lab, i=i, offset=offset):
-                    if i == 1:
-                        log_diffs(info.table, offset[0], info.n_samples)
-                    offset[0] += info.n_samples
-                    if chunk_hook is not None:
-                        chunk_hook(lab, info)
-
+                # differences (second - first model) go to both files: Rerun /diff, MCAP /diff/state
+                # (full-rate windows) and the /diff envelope over the whole run
+                sinks = [_DiffSink(results[labels[0]].table, rec)] if i == 1 and rec is not None else []
+                cb = (lambda info, lab=lab: chunk_hook(lab, info)) if chunk_hook is not None else None
                 prog = progress_factory(lab) if progress_factory is not None else None
                 try:
                     res = run_scenario(scenario, model, out_dir=(out / lab) if write_parquet else None,
                                        progress=prog, callback=cb, model_options=model_options,
-                                       recorder=rec, record_as=lab, y0=run_y0[0], y_pre_impact=run_y0[1])
+                                       recorder=rec, record_as=lab, y0=run_y0[0], y_pre_impact=run_y0[1],
+                                       sinks=sinks, setup=built[model])
                 finally:
                     if prog is not None and hasattr(prog, "close"):
                         prog.close()
@@ -321,18 +322,11 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
                 elif res.status != "completed":
                     status = res.status
                     break
-            if len(results) == 2 and diff_rec is not None:
-                tb_b = results[labels[1]].table
-                n_common = min(tb_b["t_s"].size, results[labels[0]].table["t_s"].size)
-                if diffed[0] < n_common:  # samples of a failed last chunk (no callback for it)
-                    k0 = diffed[0]
-                    diff_rec.log_differences(tb_b["t_s"][k0:n_common], difference_columns(results[labels[0]].table, tb_b, k0,
-                                                                             n_common - k0, from_full=True))
         except KeyboardInterrupt as exc:
             status, interrupted = "interrupted", exc
             if multi is not None:
                 multi.close(f"interrupted: {type(exc).__name__}")  # run_end records the interruption
-    record_time = rec_time[0]
+    record_time = rec.seconds if rec is not None else 0.0
 
     wall = time.monotonic() - t_wall0
     init = {"initial_from": initial_from, "y_pre_impact": y_pre.tolist(), "y0": y0.tolist(),

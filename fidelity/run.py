@@ -36,6 +36,7 @@ Everything model-specific goes through ``mutual_potential.models.build_model`` a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys

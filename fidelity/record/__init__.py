@@ -100,7 +100,7 @@ opens; an existing ``<path>`` is replaced only when the new recording closes.
 
 from __future__ import annotations
 
-from .base import MultiRecorder, Recorder, _FileRecorder, _poses
+from .base import MultiRecorder, Recorder, TimedRecorder, _FileRecorder, _poses
 from .blueprint import rerun_blueprint
 from .columns import COLUMN_INFO, DERIVED_INFO, RAD_TO_DEG, ColumnInfo, RecordError, quat_wxyz_to_xyzw
 from .encode import _json_rows, _proto_rows, _proto_schema
@@ -116,6 +116,7 @@ __all__ = [
     "ColumnInfo",
     "McapRecorder",
     "MultiRecorder",
+    "TimedRecorder",
     "RecordError",
     "Recorder",
     "RerunRecorder",

@@ -4,6 +4,7 @@ and the fan-out :class:`MultiRecorder`."""
 from __future__ import annotations
 
 import os
+import time
 from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
@@ -190,3 +191,24 @@ class MultiRecorder:
     def __exit__(self, exc_type, exc, tb) -> bool:
         self.close("complete" if exc_type is None else f"interrupted: {exc_type.__name__}")
         return False
+
+
+class TimedRecorder:
+    """Forward every call to the recorder ``inner``, adding the wall time spent in it to
+    ``self.seconds`` (the recording overhead reported by ``fidelity compare`` and the benches)."""
+
+    def __init__(self, inner):
+        self.inner, self.seconds = inner, 0.0
+
+    def __getattr__(self, name):
+        fn = getattr(self.inner, name)
+        if not callable(fn):
+            return fn
+
+        def call(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.seconds += time.perf_counter() - t0
+        return call
