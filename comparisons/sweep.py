@@ -276,17 +276,17 @@ def _hms(seconds: float | None) -> str:
 
 
 class _Progress:
-    """Progress line on a stream: in place on a TTY, else one line every ``interval`` s."""
+    """Sweep progress line (fidelity.sinks.ProgressLine: in place on a TTY, else one line every
+    ``interval`` s)."""
 
     def __init__(self, total: int, enabled: bool, interval: float | None, stream=None):
+        from fidelity.sinks import ProgressLine
+
         self.total = total
         self.enabled = enabled
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.interval = interval if interval is not None else (0.2 if self.tty else 5.0)
+        self.out = ProgressLine(stream, interval)
+        self.interval = self.out.interval
         self.t0 = time.monotonic()
-        self.last = -math.inf
-        self.width = 0
 
     def line(self, done: int, failed: int, n_session: int) -> str:
         elapsed = time.monotonic() - self.t0
@@ -296,37 +296,22 @@ class _Progress:
                 f"elapsed {_hms(elapsed)} | left {_hms(eta)}")
 
     def update(self, done: int, failed: int, n_session: int, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if not force and now - self.last < self.interval:
-            return
-        self.last = now
-        text = self.line(done, failed, n_session)
-        if self.tty:
-            pad = max(0, self.width - len(text))
-            self.stream.write("\r" + text + " " * pad)
-            self.width = len(text)
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
+        if self.enabled and (force or self.out.due()):
+            self.out.show(self.line(done, failed, n_session))
 
     def message(self, text: str) -> None:
         if not self.enabled:
             return
-        if self.tty and self.width:
-            self.stream.write("\n")
-            self.width = 0
-        self.stream.write(text + "\n")
-        self.stream.flush()
+        self.out.end()
+        self.out.width = 0
+        self.out.stream.write(text + "\n")
+        self.out.stream.flush()
 
     def close(self, done: int, failed: int, n_session: int) -> None:
         if not self.enabled:
             return
         self.update(done, failed, n_session, force=True)
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+        self.out.end()
 
 
 # ----------------------------------------------------------------------------- store

@@ -68,6 +68,7 @@ __all__ = [
     "run_scenario",
     "resume_run",
     "iter_chunks",
+    "run_chunks",
     "body_meshes",
     "EXIT_OK",
     "EXIT_BAD_INPUT",
@@ -190,8 +191,8 @@ def iter_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
             return
 
 
-def _chunks(setup: Setup, mdl, state, first_chunk: int):
-    """:func:`iter_chunks` as fidelity.sinks.Chunk objects."""
+def run_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
+    """:func:`iter_chunks` as fidelity.sinks.Chunk objects (what :func:`fidelity.sinks.drive` feeds to sinks)."""
     for i, n, res, tb in iter_chunks(setup, mdl, state, first_chunk):
         yield Chunk(index=i, n_chunks=n, t=res.t, table=tb, status=res.status, message=res.message, state=res.state)
 
@@ -325,7 +326,7 @@ def _drive(setup: Setup, mdl, model: str, model_options, out: Path | None, state
     info = RunInfo(setup=setup, model=mdl, model_name=model, label=label or model, n_chunks=_n_chunks(sc),
                    first_chunk=first_chunk, t_end_s=float(ts[-1]))
     t0 = time.monotonic()
-    end = drive(_chunks(setup, mdl, state, first_chunk), sinks, info, state)
+    end = drive(run_chunks(setup, mdl, state, first_chunk), sinks, info, state)
     wall = store.wall if out is not None else wall_before + time.monotonic() - t0
     result = _finalise(setup, mdl, out, store, end, wall)
     if end.error is not None:

@@ -338,15 +338,18 @@ class RecorderSink(_Sink):
 
 class ReducerSink(_Sink):
     """Objects with ``add(table)`` (comparisons.studies reducers: BinnedSeries, WindowStats, ...),
-    fed every chunk with samples."""
+    fed every chunk with samples; ``n_samples`` and ``t_end_s`` (last sample time [s]) of the samples seen."""
 
     def __init__(self, reducers: Sequence[Any]):
         self.reducers = list(reducers)
+        self.n_samples, self.t_end_s = 0, 0.0
 
     def write(self, chunk: Chunk) -> None:
         if chunk.n_samples:
             for r in self.reducers:
                 r.add(chunk.table)
+            self.n_samples += chunk.n_samples
+            self.t_end_s = float(chunk.t[-1])
 
 
 class Reductions:

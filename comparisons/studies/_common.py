@@ -339,8 +339,9 @@ def stream_run(scenario: Scenario, model: str = "simple", reducers: Sequence[Any
     are bit-identical to that driver's), here without writing files or keeping the samples.
     """
     from fidelity.output import table_from_samples
-    from fidelity.run import iter_chunks
+    from fidelity.run import _n_chunks, run_chunks, sample_times
     from fidelity.setup import build_setup
+    from fidelity.sinks import ReducerSink, RunInfo, drive
     from mutual_potential.integrate import initial_state
 
     if scenario.run.duration_s is None:
@@ -349,16 +350,15 @@ def stream_run(scenario: Scenario, model: str = "simple", reducers: Sequence[Any
     setup, mdl = build_setup(scenario, model, model_options=model_options)
     it = scenario.integrator
     state = initial_state(mdl, setup.y0, 0.0, rtol=it.rtol, atol=it.atol)
-    status, istatus, message, t_end, n = "completed", 0, "done", 0.0, 0
-    for _, _, res, tb in iter_chunks(setup, mdl, state):
-        state = res.state
-        if res.t.size:
-            for r in reducers:
-                r.add(tb)
-            t_end = float(res.t[-1])
-            n += int(res.t.size)
-        if res.status != 0:
-            status, istatus, message = "failed", int(res.status), res.message
+    # the reducers are a sink of the run (fidelity.sinks), fed by the driver's own chunk loop
+    sink = ReducerSink(reducers)
+    info = RunInfo(setup=setup, model=mdl, model_name=model, label=model, n_chunks=_n_chunks(scenario), first_chunk=0,
+                   t_end_s=float(sample_times(scenario.run.duration_s, scenario.run.output_cadence_s)[-1]))
+    end = drive(run_chunks(setup, mdl, state), [sink], info, state)
+    if end.error is not None:
+        raise end.error
+    state = end.state
+    status, istatus, message, t_end, n = end.status, end.integrator_status, end.message, sink.t_end_s, sink.n_samples
     pre = table_from_samples(mdl, np.zeros(1), setup.y_pre_impact[None, :])
     ini = table_from_samples(mdl, np.zeros(1), setup.y0[None, :])
     return StreamResult(status=status, integrator_status=istatus, message=message, t_end_s=t_end, n_samples=n,
