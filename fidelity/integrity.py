@@ -541,7 +541,7 @@ def repair_run(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, vers
     a resumed run recomputes them from the verified parts, so nothing else needs rewinding.
     ``--resume`` then re-integrates from there and reproduces the uninterrupted run bit-identically.
     """
-    from fidelity.output import decode_integrator_state, encode_integrator_state, list_parts, write_json_atomic
+    from fidelity.output import decode_integrator_state, list_parts
 
     out = Path(out_dir)
     wall = "0x0.0p+0"
@@ -584,10 +584,9 @@ def repair_run(out_dir: str | os.PathLike, fingerprint: str, n_chunks: int, vers
     from mutual_potential.integrate import IntegratorState
 
     state = decode_integrator_state(chain[-1]["state"], IntegratorState)
-    write_json_atomic(out / "checkpoint.json", {
-        "checkpoint_version": version, "fingerprint": fingerprint, "next_chunk": good, "status": "running",
-        "integrator_status": 0, "message": "rewound by --repair", "wall_time_s": wall,
-        "t_s": float(state.t).hex(), "state": encode_integrator_state(state)})
+    from fidelity.runfiles import write_checkpoint
+
+    write_checkpoint(out, fingerprint, state, good, "running", 0, "rewound by --repair", float.fromhex(wall), version)
     return (f"kept {len(chain)} part(s) with chunks 0..{good - 1} (verified), moved {moved} file(s) to "
             f"{dest if moved else '(none)'}; the run continues from t = {state.t:.9g} s")
 

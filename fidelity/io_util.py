@@ -19,7 +19,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-__all__ = ["tmp_name", "atomic_path", "write_bytes_atomic", "write_text_atomic", "write_json_atomic", "read_json"]
+__all__ = ["tmp_name", "atomic_path", "write_pieces", "write_bytes_atomic", "write_text_atomic", "write_json_atomic", "read_json"]
 
 
 def _umask() -> int:
@@ -56,11 +56,26 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             tmp.unlink()
 
 
+#: Large buffers are written in pieces of this size: on the development machine one 18-MB
+#: ``write()`` to a new file took 90-320 ms, the same bytes in 64-KiB pieces 5-11 ms (and 1-MiB
+#: pieces were as slow as one write); the pieces cost nothing elsewhere.
+WRITE_PIECE = 1 << 16
+
+
+def write_pieces(fh, data) -> int:
+    """Write the bytes-like ``data`` to the binary file ``fh`` in :data:`WRITE_PIECE` pieces; returns
+    the number of bytes."""
+    mv = memoryview(data).cast("B")
+    for i in range(0, len(mv), WRITE_PIECE):
+        fh.write(mv[i:i + WRITE_PIECE])
+    return len(mv)
+
+
 def write_bytes_atomic(path: str | os.PathLike, data, fsync: bool = False) -> Path:
     """Write ``data`` (bytes-like) atomically; ``fsync`` flushes it to the device before the rename."""
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
-            fh.write(data)
+            write_pieces(fh, data)
             if fsync:
                 fh.flush()
                 os.fsync(fh.fileno())

@@ -23,7 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from fidelity.io_util import atomic_path, read_json, tmp_name, write_json_atomic  # noqa: F401 (re-exported)
+from fidelity.io_util import atomic_path, read_json, tmp_name, write_json_atomic, write_pieces  # noqa: F401
 
 _tmp_name = tmp_name  # old private name (fidelity.envelope used it)
 
@@ -194,7 +194,7 @@ def write_parquet_atomic(path: str | os.PathLike, table: Mapping[str, np.ndarray
     with atomic_path(path) as tmp:
         if enc is not None:
             with open(tmp, "wb") as fh:
-                fh.write(enc)
+                write_pieces(fh, enc)
         else:
             pq.write_table(_arrow_table(table), tmp, **(options or TIMESERIES_WRITE_OPTIONS))
     return Path(path)

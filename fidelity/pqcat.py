@@ -27,6 +27,8 @@ import os
 import struct
 from pathlib import Path
 
+from fidelity.io_util import write_pieces
+
 __all__ = ["ParquetConcatWriter", "split_parquet", "merge_footers", "ParquetFormatError"]
 
 _MAGIC = b"PAR1"
@@ -206,8 +208,9 @@ def split_parquet(data: bytes) -> tuple[memoryview, list]:
     start = len(data) - 8 - n
     if start < 4:
         raise ParquetFormatError("Parquet footer length out of range")
-    footer, end = _read_value(data, start, _T_STRUCT)
-    if end != len(data) - 8:
+    raw = bytes(memoryview(data)[start:len(data) - 8])   # indexing bytes is fast, a pyarrow Buffer is not
+    footer, end = _read_value(raw, 0, _T_STRUCT)
+    if end != len(raw):
         raise ParquetFormatError("Parquet footer does not end where its length says")
     return memoryview(data)[4:start], footer
 
@@ -293,17 +296,14 @@ class ParquetConcatWriter:
             raise ParquetFormatError("cannot concatenate Parquet files of different schemas")
         self._groups += _shift_row_groups(footer, self._pos - len(_MAGIC), len(self._groups))
         self.n_rows += int(_field(footer, _FMD_NUM_ROWS)[2])
-        self._fh.write(body)
-        self._pos += len(body)
+        self._pos += write_pieces(self._fh, body)
 
     def close(self) -> Path:
         if self._first is None:
             raise ParquetFormatError(f"{self.path}: no file was appended (a Parquet file needs a schema)")
         footer = merge_footers(self._first, self._groups, self.n_rows)
         self._fh.write(footer + struct.pack("<I", len(footer)) + _MAGIC)
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._fh.close()
+        self._fh.close()   # not fsynced (as the parts): the parts and their fsynced manifests are the durable log
         os.replace(self.tmp, self.path)
         return self.path
 

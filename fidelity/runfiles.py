@@ -98,7 +98,7 @@ class RunFiles(_Sink):
     sample in the parts, ``envelope`` (the envelope table), ``wall`` [s].
     """
 
-    WRITER_THREAD = True
+    WRITER_THREAD = False
 
     def __init__(self, out: Path, fingerprint: str, state, *, part_rows: int, part_flush_s: float,
                  wall_before: float = 0.0, version: int):

@@ -129,7 +129,19 @@ def _poses(cols: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.n
     return r, qa, qb
 
 
-class MultiRecorder:
+class RecorderContext:
+    """``with rec:`` opens the recorder and closes it with status "complete", or "interrupted: <Exception>"."""
+
+    def __enter__(self):
+        self.open()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        self.close("complete" if exc_type is None else f"interrupted: {exc_type.__name__}")
+        return False
+
+
+class MultiRecorder(RecorderContext):
     """Forward every call to several recorders; ``close`` closes all even if one fails."""
 
     def __init__(self, recorders: Sequence[Recorder]):
@@ -183,14 +195,6 @@ class MultiRecorder:
                 first = first or exc
         if first is not None:
             raise first
-
-    def __enter__(self) -> "MultiRecorder":
-        self.open()
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> bool:
-        self.close("complete" if exc_type is None else f"interrupted: {exc_type.__name__}")
-        return False
 
 
 class TimedRecorder:

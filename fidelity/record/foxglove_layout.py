@@ -152,8 +152,6 @@ def layout_topic_paths(layout: dict) -> list[str]:
 
 def write_foxglove_layout(path: str | os.PathLike, models: Sequence[str], plan=None) -> Path:
     """Write :func:`foxglove_layout` to ``path`` atomically (temporary name + rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(json.dumps(foxglove_layout(models, plan), indent=1, ensure_ascii=False))
-    os.replace(tmp, path)
-    return path
+    from fidelity.io_util import write_text_atomic
+
+    return write_text_atomic(path, json.dumps(foxglove_layout(models, plan), indent=1, ensure_ascii=False))

@@ -101,9 +101,10 @@ class RerunRecorder(_FileRecorder):
         self._rec.send_property("run", rr.AnyValues(**self.metadata))
         self._rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         if self.rbl_path is not None:
-            tmp = self.rbl_path.with_name(self.rbl_path.name + ".partial")
-            bp.save(self.application_id, tmp)
-            os.replace(tmp, self.rbl_path)
+            from fidelity.io_util import atomic_path
+
+            with atomic_path(self.rbl_path) as tmp:
+                bp.save(self.application_id, str(tmp))
 
     def _series(self, entity: str, labels, color, t_col, values: np.ndarray) -> None:
         """Scalars on ``entity``: ``values`` (n,) one series, or (n, k) k series per row."""

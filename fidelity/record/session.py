@@ -30,7 +30,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .base import MultiRecorder
+from .base import MultiRecorder, RecorderContext
 from .columns import ANGLE_COLUMNS, CHANGE_COLUMNS, RAD_TO_DEG, RecordError, derived_columns
 from .plan import RecordingPlan
 
@@ -71,7 +71,7 @@ def _envelope_derived(env: Mapping[str, np.ndarray], ref: Mapping[str, float]) -
     return out
 
 
-class WindowedRecorder:
+class WindowedRecorder(RecorderContext):
     """Record envelope + full-rate windows (module docstring) through ``inner`` sinks.
 
     Parameters
@@ -142,14 +142,6 @@ class WindowedRecorder:
             self._flush()
         finally:
             self.inner.close(status)
-
-    def __enter__(self) -> "WindowedRecorder":
-        self.open()
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> bool:
-        self.close("complete" if exc_type is None else f"interrupted: {exc_type.__name__}")
-        return False
 
     # -- recording -------------------------------------------------------------------------------
     def set_meshes(self, model: str, primary, secondary) -> None:
