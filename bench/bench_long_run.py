@@ -71,12 +71,12 @@ def run_once(years: float, cadence: float | None, output: str, limit_gb: float, 
     return rec
 
 
-def sample_path(n_samples: int, threaded: bool | None = None) -> dict:
+def sample_path(n_samples: int) -> dict:
     """Throughput of the driver's sample path alone (no integration): chunk tables of the 41
     output columns (values from a real 1-day run, tiled, on the 600-s grid of a run of
     ``n_samples`` samples) through the output-directory sink the driver uses
     (fidelity.runfiles.RunFiles: part files, manifest, checkpoints, timeseries.parquet, envelope,
-    summary statistics, final verification). ``threaded``: RunFiles.WRITER_THREAD (default as is)."""
+    summary statistics, final verification)."""
     import numpy as np
 
     from fidelity import run as fr
@@ -99,8 +99,6 @@ def sample_path(n_samples: int, threaded: bool | None = None) -> dict:
         out = Path(d)
         files = RunFiles(out, "bench", state, part_rows=fr.PART_ROWS, part_flush_s=fr.PART_FLUSH_S,
                          version=fr.CHECKPOINT_VERSION)
-        if threaded is not None:
-            files.WRITER_THREAD = threaded
         c0 = time.process_time()
         t0 = time.perf_counter()
         files.open(RunInfo(setup=setup, model=mdl, model_name="simple", label="simple", n_chunks=n_chunks,

@@ -166,8 +166,9 @@ def _labels(models: Sequence[str]) -> tuple:
 
 
 def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ConfigError("out", f"'{out}' exists and is not a directory")
+    from fidelity import preflight
+
+    preflight.check_output_dir(out)  # the one output-directory guard (not a file, not under a file, writable)
     if out.is_dir():
         busy = [n for n in FILES if (out / n).exists() or (out / (n + ".partial")).exists()]
         if busy:

@@ -88,17 +88,9 @@ class RunFiles(_Sink):
     wall_before : wall time of earlier sessions [s] (resume).
     version : checkpoint format version (fidelity.run.CHECKPOINT_VERSION).
 
-    ``WRITER_THREAD`` (default True): parts are encoded and written by one background thread while
-    the next chunks are integrated (pyarrow, hashlib and file writes release the GIL; the compiled
-    reductions too), at most one part in flight; the order part -> manifest entry -> checkpoint ->
-    timeseries row group is kept, and an error of the writer is raised at the next part or at
-    :meth:`close`, with the chunks of a part that was not written kept in the buffer.
-
     After :meth:`close`: ``reductions`` (fidelity.sinks.Reductions: statistics, envelope) of every
     sample in the parts, ``envelope`` (the envelope table), ``wall`` [s].
     """
-
-    WRITER_THREAD = False
 
     def __init__(self, out: Path, fingerprint: str, state, *, part_rows: int, part_flush_s: float,
                  wall_before: float = 0.0, version: int):
@@ -115,8 +107,6 @@ class RunFiles(_Sink):
         self.broken = False
         self.ck_message = "done"
         self.wall = self.wall_before
-        self._pool = None
-        self._pending = None
 
     # -- RunSink ---------------------------------------------------------------------------------
     def open(self, info: RunInfo) -> None:
@@ -142,27 +132,13 @@ class RunFiles(_Sink):
 
     def close(self, end: RunEnd) -> None:
         self.wall = self.wall_before + time.monotonic() - self.t0
-        deferred = None
         try:
-            try:
-                self._flush()              # every sample produced so far, then the matching checkpoint
-                self._wait()
-            except BaseException as exc:
-                # an error of the part in flight, surfaced only now: its chunks are back in the
-                # buffer (unless written); write them, then finish and raise the error
-                deferred = exc
-                try:
-                    self._flush()
-                    self._wait()
-                except BaseException:
-                    self._abort_outputs()
-                    raise
-            self._finish_checkpoint(end)
-            self.finish_outputs()
-        finally:
-            self._shutdown()
-        if deferred is not None:
-            raise deferred
+            self._flush()              # every sample produced so far, then the matching checkpoint
+        except BaseException:
+            self._abort_outputs()
+            raise
+        self._finish_checkpoint(end)
+        self.finish_outputs()
 
     def _finish_checkpoint(self, end: RunEnd) -> None:
         if end.status == "completed":
@@ -224,66 +200,25 @@ class RunFiles(_Sink):
         return self.rows >= self.part_rows or bool(self.tables and time.monotonic() - self.t_flush >= self.part_flush_s)
 
     def _flush(self, checkpoint: tuple | None = None) -> None:
-        """Hand the buffered chunks to the part writer (the writer thread, or here), followed by
-        ``checkpoint`` (arguments of :meth:`_write_checkpoint`) once the part and its manifest
-        entry are written. First waits for the previous part (so at most one is in flight) and
-        re-raises its error."""
-        self._wait()
-        job = None
-        if self.tables:
-            job = _PartJob(self.tables, self.first, self.last, self.state, checkpoint)
-        elif checkpoint is not None:
-            self._write_checkpoint(*checkpoint)
+        """Write the buffered chunks as one part, its manifest entry, then ``checkpoint`` (arguments
+        of :meth:`_write_checkpoint`), then feed the outputs. On an error before the part and its
+        manifest entry are complete the chunks stay in the buffer (written again by the next flush,
+        e.g. at the end of the run)."""
+        if not self.tables:
+            if checkpoint is not None:
+                self._write_checkpoint(*checkpoint)
+            self.t_flush = time.monotonic()
+            return
+        tb = fo.EncodedTable(self.tables[0] if len(self.tables) == 1 else fo.concat_tables(self.tables),
+                             **fo.PART_WRITE_OPTIONS)
+        fo.write_parquet_atomic(fo.part_path(self.out, self.first), tb, **fo.PART_WRITE_OPTIONS)
+        # [integrity] manifest entry of the part (SHA-256 of the bytes just written), before its checkpoint
+        integrity.record_part(self.out, self.first, self.last, tb, self.state,
+                              sha256=hashlib.sha256(tb.parquet).hexdigest())
         self.tables, self.first, self.last, self.state, self.rows = [], None, None, None, 0
         self.t_flush = time.monotonic()
-        if job is None:
-            return
-        if self.WRITER_THREAD:
-            if self._pool is None:
-                from concurrent.futures import ThreadPoolExecutor
-
-                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fidelity-parts")
-            self._pending = (job, self._pool.submit(self._write_part, job))
-        else:
-            self._pending = (job, None)
-            self._write_part(job)
-            self._pending = None
-
-    def _wait(self) -> None:
-        """Wait for the part in flight; on its error put its chunks back at the head of the buffer
-        (if the part file or its manifest entry was not written) and re-raise. Interrupted while
-        waiting (Ctrl-C), the part stays in flight and the next wait waits for it again."""
-        if self._pending is None:
-            return
-        job, fut = self._pending
-        if fut is not None:
-            try:
-                fut.result()
-            except BaseException:
-                if not fut.done():
-                    raise
-                self._pending = None
-                if not job.part_done:   # written again by the next flush (e.g. at the end of the run)
-                    self.tables = job.tables + self.tables
-                    self.rows += sum(int(t["t_s"].size) for t in job.tables)
-                    if self.first is None:
-                        self.last, self.state = job.last, job.state
-                    self.first = job.first
-                raise
-        self._pending = None
-
-    def _write_part(self, job: "_PartJob") -> None:
-        """Encode the part once, write it, its manifest entry, the checkpoint, then append the same
-        bytes to timeseries.parquet and reduce the table (writer thread)."""
-        tb = fo.EncodedTable(job.tables[0] if len(job.tables) == 1 else fo.concat_tables(job.tables),
-                             **fo.PART_WRITE_OPTIONS)
-        fo.write_parquet_atomic(fo.part_path(self.out, job.first), tb, **fo.PART_WRITE_OPTIONS)
-        # [integrity] manifest entry of the part (SHA-256 of the bytes just written), before its checkpoint
-        integrity.record_part(self.out, job.first, job.last, tb, job.state,
-                              sha256=hashlib.sha256(tb.parquet).hexdigest())
-        job.part_done = True
-        if job.checkpoint is not None:
-            self._write_checkpoint(*job.checkpoint)
+        if checkpoint is not None:
+            self._write_checkpoint(*checkpoint)
         if self.reductions is not None and not self.broken:
             try:
                 if self.writer is not None:
@@ -297,8 +232,6 @@ class RunFiles(_Sink):
                 raise
 
     def _checkpoint(self, state, next_chunk: int, status: str, istatus: int, message: str) -> None:
-        """Write the checkpoint after the part in flight (if any) is written."""
-        self._wait()
         self._write_checkpoint(state, next_chunk, status, istatus, message, self._wall_now(status))
 
     def _wall_now(self, status: str) -> float:
@@ -306,18 +239,3 @@ class RunFiles(_Sink):
 
     def _write_checkpoint(self, state, next_chunk: int, status: str, istatus: int, message: str, wall: float) -> None:
         write_checkpoint(self.out, self.fp, state, next_chunk, status, istatus, message, wall, self.version)
-
-    def _shutdown(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
-
-
-class _PartJob:
-    """Chunks handed to the part writer: their tables, chunk range, the state after the last one
-    and the checkpoint to write after the part; ``part_done`` once the part file and its manifest
-    entry are written."""
-
-    def __init__(self, tables, first: int, last: int, state, checkpoint):
-        self.tables, self.first, self.last, self.state, self.checkpoint = tables, first, last, state, checkpoint
-        self.part_done = False

@@ -10,7 +10,6 @@ import fidelity.run as fr
 from fidelity.config import load_scenario
 from fidelity.output import COLUMNS, TimeseriesWriter, encode_parquet, read_parquet
 from fidelity.pqcat import ParquetConcatWriter, ParquetFormatError, _read_value, _write_value, split_parquet
-from fidelity.runfiles import RunFiles
 from fidelity.sinks import RunStopped
 
 # 3 days at a 15-min cadence in chunks of 16 samples: 289 samples, 19 chunks
@@ -127,11 +126,9 @@ def test_a_sink_stops_the_run_or_raises_after_closing_all(tmp_path):
     assert log[-2:] == [("x", "close", "stopped"), ("b", "close", "stopped")]
 
 
-@pytest.mark.parametrize("threaded", [False, True])
-def test_writer_thread_gives_the_same_files(tmp_path, monkeypatch, threaded):
-    """With the part writer on its own thread or not, the run directory holds the same samples
-    (parts, timeseries.parquet) as the in-memory run, and resumes after a stop."""
-    monkeypatch.setattr(RunFiles, "WRITER_THREAD", threaded)
+def test_stopped_and_resumed_run_equals_the_in_memory_run(tmp_path, monkeypatch):
+    """A run stopped half way and resumed holds in timeseries.parquet (its parts' encoded row
+    groups, copied) exactly the in-memory run's samples, and the same conservation statistics."""
     monkeypatch.setattr(fr, "PART_ROWS", 40)
     sc = load_scenario("didymos-stable").with_overrides(SHORT)
     mem = fr.run_scenario(sc)
