@@ -32,6 +32,13 @@ __all__ = [
     "json_default",
     "ensure_new_output_dir",
     "ProgressLine",
+    "WRITE_PIECE",
+    "write_pieces",
+    "write_bytes_atomic",
+    "read_json",
+    "tmp_name",
+    "write_text_atomic",
+    "write_json_atomic",
 ]
 
 
@@ -192,3 +199,41 @@ class ProgressLine:
             self.stream.write("\n")
             self.stream.flush()
             self._width = 0
+
+
+#: Large buffers are written in pieces of this size: on the development machine one 18-MB
+#: ``write()`` to a new file took 90-320 ms, the same bytes in 64-KiB pieces 5-11 ms (and 1-MiB
+#: pieces were as slow as one write); the pieces cost nothing elsewhere.
+WRITE_PIECE = 1 << 16
+
+
+def write_pieces(fh, data) -> int:
+    """Write the bytes-like ``data`` to the binary file ``fh`` in :data:`WRITE_PIECE` pieces; returns
+    the number of bytes."""
+    mv = memoryview(data).cast("B")
+    for i in range(0, len(mv), WRITE_PIECE):
+        fh.write(mv[i:i + WRITE_PIECE])
+    return len(mv)
+
+
+def write_bytes_atomic(path: str | os.PathLike, data, fsync: bool = False) -> Path:
+    """Write ``data`` (bytes-like) atomically; ``fsync`` flushes it to the device before the rename."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            write_pieces(fh, data)
+            if fsync:
+                fh.flush()
+                os.fsync(fh.fileno())
+    return Path(path)
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    """The JSON document in ``path``."""
+    with open(path) as fh:
+        return json.load(fh)
+
+
+#: Names used by the run and recording writers (the same functions under their older names).
+tmp_name = temporary_sibling
+write_text_atomic = atomic_write_text
+write_json_atomic = atomic_write_json

@@ -68,6 +68,32 @@ def _put_fixed64(buf, p, tag, bits):
 
 
 @numba.njit(cache=True)
+def _put_bytes(buf, p, tag, data):
+    """Length-delimited field ``tag`` holding the bytes ``data`` (uint8, < 128 of them)."""
+    buf[p] = tag
+    buf[p + 1] = data.size
+    p += 2
+    for k in range(data.size):
+        buf[p] = data[k]
+        p += 1
+    return p
+
+
+@numba.njit(cache=True)
+def _put_doubles(buf, p, tag, vals, bits):
+    """Sub-message field ``tag`` of doubles 1..len(vals) as fixed64 (``bits``: their int64 views),
+    zero values omitted; the length byte is filled in after the fields."""
+    buf[p] = tag
+    lp = p + 1
+    p += 2
+    for c in range(vals.size):
+        if vals[c] != 0.0:
+            p = _put_fixed64(buf, p, (c + 1) * 8 + 1, bits[c])
+    buf[lp] = p - lp - 1
+    return p
+
+
+@numba.njit(cache=True)
 def _encode_frame_transforms(ns, tr, trbits, qr, qrbits, parent, child):
     """Protobuf wire bytes of ``foxglove.FrameTransform`` for every row.
 
@@ -96,32 +122,10 @@ def _encode_frame_transforms(ns, tr, trbits, qr, qrbits, parent, child):
             buf[p] = 0x10
             p = _put_varint(buf, p + 1, nsec)
         buf[lp] = p - lp - 1
-        buf[p] = 0x12
-        buf[p + 1] = parent.size
-        p += 2
-        for k in range(parent.size):
-            buf[p] = parent[k]
-            p += 1
-        buf[p] = 0x1A
-        buf[p + 1] = child.size
-        p += 2
-        for k in range(child.size):
-            buf[p] = child[k]
-            p += 1
-        buf[p] = 0x22
-        lp = p + 1
-        p += 2
-        for c in range(3):
-            if tr[i, c] != 0.0:
-                p = _put_fixed64(buf, p, (c + 1) * 8 + 1, trbits[i, c])
-        buf[lp] = p - lp - 1
-        buf[p] = 0x2A
-        lp = p + 1
-        p += 2
-        for c in range(4):
-            if qr[i, c] != 0.0:
-                p = _put_fixed64(buf, p, (c + 1) * 8 + 1, qrbits[i, c])
-        buf[lp] = p - lp - 1
+        p = _put_bytes(buf, p, 0x12, parent)
+        p = _put_bytes(buf, p, 0x1A, child)
+        p = _put_doubles(buf, p, 0x22, tr[i], trbits[i])
+        p = _put_doubles(buf, p, 0x2A, qr[i], qrbits[i])
     rows[n] = p
     return buf, rows
 
