@@ -182,3 +182,19 @@ def test_extra_effect_in_the_secondary_frame_form(drag_registered):
     # torque on A (K_A / r^6 ~ 0.08 N m) beside the drag (c |wA| ~ 3e6 N m) changes |wA| by ~5e-10
     # of itself in two days, so |wA| follows exp(-t c / I_A) = exp(-t / 100 d) to well within 1e-8
     assert np.allclose(wA / wA[0], np.exp(-t / (100 * DAY)), rtol=1e-8, atol=0.0)
+
+
+def test_builtin_registration_is_the_one_line_in_the_chain(monkeypatch):
+    """BUILTIN_EFFECTS is derived from kernels.effect_chain.BUILTIN: dropping a kernel from that line
+    leaves its effect module unregistered, and a wrong parameter count is caught, both at import."""
+    import mutual_potential.effects as fx
+    from mutual_potential.kernels import effect_chain as ec
+
+    assert tuple(e.compiled_kernel() for e in fx.BUILTIN_EFFECTS) == ec.BUILTIN_KERNELS
+    monkeypatch.setattr(ec, "BUILTIN", ec.BUILTIN[:1])
+    with pytest.raises(AssertionError, match="not registered"):
+        fx._builtin_effects()
+    (k0, n0), = ec.BUILTIN
+    monkeypatch.setattr(ec, "BUILTIN", ((k0, n0 + 1),) + ((ec.BUILTIN_KERNELS[1], ec.BUILTIN_SIZES[1]),))
+    with pytest.raises(AssertionError, match="n_params"):
+        fx._builtin_effects()

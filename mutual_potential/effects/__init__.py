@@ -1,6 +1,8 @@
 """Dissipation effects: one module per effect, registered in one line (DESIGN.md "Adding an effect").
 
-Built-in effects (the tides, note §B; NPA damping, note §C) are listed in :data:`BUILTIN_EFFECTS`;
+Built-in effects (the tides, note §B; NPA damping, note §C) are the modules of this package, registered
+by their compiled kernel in the one line kernels.effect_chain.BUILTIN (:data:`BUILTIN_EFFECTS` is
+derived from it and checked against the modules found here);
 an effect defined elsewhere (a user's module, a test) is added with :func:`register_effect` and
 removed with :func:`unregister_effect`. Every model built afterwards includes every registered
 effect through one packed parameter array (:func:`effect_set`), so adding an effect changes no
@@ -13,16 +15,50 @@ anew in every process (tens of seconds).
 """
 from __future__ import annotations
 
+import importlib
+import pkgutil
+
 from ..errors import SpecError
-from . import npa, tides
+from ..kernels import effect_chain as _ec
 from .base import Effect, EffectSet, spec_of
 
 __all__ = ["BUILTIN_EFFECTS", "Effect", "EffectSet", "effect_set", "register_effect", "registered_effects",
            "unregister_effect", "spec_of"]
 
-#: The built-in effects, in chain order (the one registration line; kernels.effect_chain.BUILTIN_KERNELS
-#: is its compiled mirror, checked by :func:`effect_set`).
-BUILTIN_EFFECTS = (tides.EFFECT, npa.EFFECT)
+#: Modules of this package that are not effects.
+_NOT_EFFECTS = ("base", "chain")
+
+
+def _builtin_effects() -> tuple:
+    """The ``EFFECT`` of every effect module of this package, in the order of their kernels in
+    kernels.effect_chain.BUILTIN (the one registration line of a built-in effect). An effect module
+    whose kernel is not registered there, or a registered kernel without its module, is an error."""
+    found = {}
+    for info in pkgutil.iter_modules(__path__):
+        if info.name.startswith("_") or info.name in _NOT_EFFECTS:
+            continue
+        eff = getattr(importlib.import_module(f"{__name__}.{info.name}"), "EFFECT", None)
+        if isinstance(eff, Effect):
+            found[eff.compiled_kernel()] = eff
+    out = []
+    for kernel, n in _ec.BUILTIN:
+        eff = found.pop(kernel, None)
+        if eff is None:
+            raise AssertionError(f"kernels.effect_chain.BUILTIN lists {kernel.__name__}, but no module of "
+                                 "mutual_potential/effects defines an EFFECT with that kernel")
+        if eff.n_params != n:
+            raise AssertionError(f"effect {eff.name!r}: n_params = {eff.n_params}, but its kernel is registered "
+                                 f"with {n} parameters in kernels.effect_chain.BUILTIN")
+        out.append(eff)
+    if found:
+        names = sorted(e.name for e in found.values())
+        raise AssertionError(f"effect module(s) {names} of mutual_potential/effects are not registered: add "
+                             "their (kernel, n_params) to kernels.effect_chain.BUILTIN")
+    return tuple(out)
+
+
+#: The built-in effects, in chain order (derived from kernels.effect_chain.BUILTIN).
+BUILTIN_EFFECTS = _builtin_effects()
 
 _EXTRA: list = []
 
@@ -55,13 +91,8 @@ def unregister_effect(name: str) -> None:
 
 def effect_set(system) -> EffectSet:
     """The packed effects of a model for ``system`` (every registered effect)."""
-    from ..kernels import effect_chain as _ec
     from ..kernels import tides as _kt
 
-    if (tuple(e.compiled_kernel() for e in BUILTIN_EFFECTS) != _ec.BUILTIN_KERNELS
-            or tuple(e.n_params for e in BUILTIN_EFFECTS) != _ec.BUILTIN_SIZES):
-        raise AssertionError("mutual_potential.effects.BUILTIN_EFFECTS and "
-                             "kernels.effect_chain.BUILTIN_KERNELS disagree")
     extra = dict(getattr(system, "effects", {}) or {})
     unknown = sorted(set(extra) - {e.name for e in _EXTRA})
     if unknown:

@@ -22,8 +22,8 @@ body components [N m], orbit acceleration (added to dV/dt) in C [m s^-2], and th
 
 **Chains**: :func:`make_effects_sum` compiles the sum over a tuple of kernels, one direct call per
 kernel (generated code), so numba inlines the kernels. :data:`BUILTIN_KERNELS` is the chain of the
-built-in effects (the compiled mirror of ``mutual_potential.effects.BUILTIN_EFFECTS``, which checks
-that the two agree) and :data:`builtin_sum` its sum: the cached right-hand sides pass it as a module
+built-in effects (from :data:`BUILTIN`, the one registration line of a built-in effect;
+``mutual_potential.effects.BUILTIN_EFFECTS`` is derived from it) and :data:`builtin_sum` its sum: the cached right-hand sides pass it as a module
 attribute and are cached on disk. A model built with an effect registered from outside the package
 gets uncached closures over the longer chain (mutual_potential/effects/chain.py).
 """
@@ -36,10 +36,14 @@ from . import npa as _npa
 from . import tides as _tides
 from .frames import dcm_from_quat_s, mv_s
 
-#: Compiled kernels of the built-in effects, in mutual_potential.effects.BUILTIN_EFFECTS order.
-BUILTIN_KERNELS = (_tides.tide_effect, _npa.npa_effect)
-#: Their numbers of parameters (the Effect.n_params of the built-in effects).
-BUILTIN_SIZES = (_tides.N_TIDE_PARAMS, _npa.N_NPA_PARAMS)
+#: THE registration of the built-in effects, in chain order: (compiled kernel, number of parameters).
+#: A built-in effect is one line here plus its module in mutual_potential/effects/ (found there by
+#: its kernel: mutual_potential.effects.BUILTIN_EFFECTS is derived from this tuple). It lives in
+#: kernels/ because the cached right-hand sides inline the sum over it, and kernels import only kernels.
+BUILTIN = ((_tides.tide_effect, _tides.N_TIDE_PARAMS), (_npa.npa_effect, _npa.N_NPA_PARAMS))
+#: The compiled kernels of :data:`BUILTIN`, and their numbers of parameters (Effect.n_params).
+BUILTIN_KERNELS = tuple(k for k, _ in BUILTIN)
+BUILTIN_SIZES = tuple(n for _, n in BUILTIN)
 
 
 _ZERO13 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
