@@ -226,11 +226,6 @@ class Model:
         return total_energy(Y, self.potential(Y), s.primary.mass, s.secondary.mass,
                             np.array(s.primary.inertia, float), np.array(s.secondary.inertia, float))
 
-    def angular_momentum(self, y) -> np.ndarray:
-        """Total angular momentum about the barycentre [kg m^2/s], N components, of one state."""
-        d = self.diagnostics([0.0], y)
-        return np.array([d["Hx"][0], d["Hy"][0], d["Hz"][0]])
-
     def derivative(self, y, t: float = 0.0) -> np.ndarray:
         """rhs evaluated once (convenience for tests and diagnostics)."""
         out = np.empty(N_STATE)
