@@ -273,14 +273,15 @@ def write_envelope_atomic(path: str | os.PathLike, env: Mapping[str, np.ndarray]
                           t0_s: float = 0.0, columns: Sequence[str] = ENVELOPE_BASE_COLUMNS) -> Path:
     """Write an envelope table as Parquet via a temporary name and ``os.replace``.
 
-    Field metadata give each column's unit (that of its base column); the schema metadata give
+    Field metadata give each column's unit (that of its base column: a catalogue column, or the
+    power column of an effect registered from outside the package); the schema metadata give
     ``window_s``, ``t0_s`` and the base columns.
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from fidelity.io_util import atomic_path
-    from fidelity.output import COLUMN_DOCS
+    from mutual_potential.columns import registered_column
 
     path = Path(path)
     fields, arrays = [], []
@@ -293,7 +294,8 @@ def write_envelope_atomic(path: str | os.PathLike, env: Mapping[str, np.ndarray]
             unit, desc = "s", name.replace("_s", "").replace("_", " ") + " of the window"
         else:
             base, stat = name.rsplit("_", 1)
-            unit = COLUMN_DOCS.get(base, ("", ""))[0]
+            col = registered_column(base)   # a catalogue column or an extra effect's power column
+            unit = col.unit if col is not None else ""
             desc = f"{stat} of {base} over the window"
         fields.append(pa.field(name, pa.float64(), metadata={"unit": unit, "description": desc}))
         arrays.append(pa.array(np.asarray(env[name], dtype=np.float64)))

@@ -24,13 +24,16 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from fidelity.io_util import atomic_path, read_json, tmp_name, write_json_atomic, write_pieces  # noqa: F401
-from mutual_potential.columns import catalogue as _catalogue
+from mutual_potential.columns import Column, catalogue as _catalogue, columns_with_effects
 
 _tmp_name = tmp_name  # old private name (fidelity.envelope used it)
 
 __all__ = [
     "COLUMNS",
     "COLUMN_DOCS",
+    "columns_for",
+    "extra_columns",
+    "schema_for",
     "table_from_samples",
     "empty_table",
     "concat_tables",
@@ -57,45 +60,84 @@ __all__ = [
 ]
 
 #: Column -> (unit, meaning), from the one catalogue (mutual_potential.columns: also the frame and
-#: the viewer series). Order = column order of the Parquet file (DESIGN.md Output contract).
+#: the viewer series). Order = column order of the Parquet file (DESIGN.md Output contract). The
+#: built-in set; a run with an effect registered from outside has one more column per such effect
+#: (:func:`columns_for`).
 COLUMN_DOCS: dict[str, tuple[str, str]] = {c.name: (c.unit, c.description) for c in _catalogue()}
 COLUMNS: tuple[str, ...] = tuple(COLUMN_DOCS)
 
+Columns = tuple  # of mutual_potential.columns.Column, in file order
 
-def _schema() -> pa.Schema:
-    return pa.schema([pa.field(c, pa.float64(), metadata={"unit": u, "description": d})
-                      for c, (u, d) in COLUMN_DOCS.items()],
+
+def columns_for(model=None) -> Columns:
+    """The output columns of a run of ``model``: the catalogue, then one power column per effect of
+    the model registered from outside the package (``Effect.power_column``, unit W, frame "-",
+    ``Effect.power_description``; mutual_potential.effects.register_effect), in chain order.
+    ``model=None``: the effects registered now. With the built-in effects only this is the
+    catalogue (:data:`COLUMNS`)."""
+    if model is None:
+        from mutual_potential.effects import registered_effects
+
+        return columns_with_effects(registered_effects())
+    es = getattr(model, "effects", None)
+    return columns_with_effects(es.effects if es is not None else ())
+
+
+def extra_columns(columns: Columns) -> list[dict]:
+    """The columns of ``columns`` beyond the catalogue as ``{"column", "effect"}`` records (run.json:
+    a resumed run must have the same; empty for a run with the built-in effects only)."""
+    base = set(COLUMNS)
+    return [{"column": c.name, "effect": c.source} for c in columns if c.name not in base]
+
+
+def _names(columns: Columns | None) -> tuple[str, ...]:
+    return COLUMNS if columns is None else tuple(c.name for c in columns)
+
+
+def schema_for(columns: Columns | None = None) -> pa.Schema:
+    """Parquet schema of ``columns`` (default the catalogue): float64 fields with their unit and
+    description as field metadata."""
+    cols = _catalogue() if columns is None else columns
+    return pa.schema([pa.field(c.name, pa.float64(), metadata={"unit": c.unit, "description": c.description})
+                      for c in cols],
                      metadata={"units": "SI", "contract": "fidelity output contract (DESIGN.md)"})
 
 
-def table_from_samples(model, t: np.ndarray, Y: np.ndarray) -> dict[str, np.ndarray]:
+def _schema() -> pa.Schema:
+    return schema_for(None)
+
+
+def table_from_samples(model, t: np.ndarray, Y: np.ndarray, columns: Columns | None = None) -> dict[str, np.ndarray]:
     """Output columns for samples ``t`` (k,) [s] and states ``Y`` (k, 20) of ``model``.
 
-    Uses ``model.diagnostics(t, Y)`` (the shared diagnostics kernel) for every column but ``t_s``.
+    Uses ``model.diagnostics(t, Y)`` (the shared diagnostics kernel and every effect's power) for
+    every column but ``t_s``; ``columns`` default :func:`columns_for` ``(model)``.
     """
+    names = _names(columns_for(model) if columns is None else columns)
     t = np.asarray(t, dtype=np.float64)
     if t.size == 0:
-        return empty_table()
+        return empty_table(names)
     diag = model.diagnostics(t, np.asarray(Y, dtype=np.float64))
     out = {"t_s": t}
-    for c in COLUMNS[1:]:
+    for c in names[1:]:
         if c not in diag:
             raise KeyError(f"model '{model.name}' diagnostics lack output column '{c}'")
         out[c] = np.asarray(diag[c], dtype=np.float64)
     return out
 
 
-def empty_table() -> dict[str, np.ndarray]:
-    """A table with every column and no rows."""
-    return {c: np.empty(0) for c in COLUMNS}
+def empty_table(names=COLUMNS) -> dict[str, np.ndarray]:
+    """A table with every column (``names``, default :data:`COLUMNS`) and no rows."""
+    return {c: np.empty(0) for c in names}
 
 
-def concat_tables(tables) -> dict[str, np.ndarray]:
-    """Row-wise concatenation of column dicts."""
+def concat_tables(tables, names=None) -> dict[str, np.ndarray]:
+    """Row-wise concatenation of column dicts (columns ``names``: default those of the first
+    table, :data:`COLUMNS` if there is none)."""
     tables = list(tables)
     if not tables:
-        return empty_table()
-    return {c: np.concatenate([tb[c] for tb in tables]) for c in COLUMNS}
+        return empty_table(COLUMNS if names is None else names)
+    return {c: np.concatenate([tb[c] for tb in tables]) for c in (tuple(tables[0]) if names is None else names)}
 
 
 #: Parquet writer options: float columns BYTE_STREAM_SPLIT-encoded (a standard Parquet encoding that
@@ -111,20 +153,21 @@ TIMESERIES_WRITE_OPTIONS = {"compression": "snappy", "use_dictionary": False, "u
 PART_WRITE_OPTIONS = TIMESERIES_WRITE_OPTIONS
 
 
-def _arrow_table(table: Mapping[str, np.ndarray]) -> pa.Table:
-    return pa.Table.from_arrays([pa.array(np.asarray(table[c], dtype=np.float64)) for c in COLUMNS],
-                                schema=_schema())
+def _arrow_table(table: Mapping[str, np.ndarray], columns: Columns | None = None) -> pa.Table:
+    return pa.Table.from_arrays([pa.array(np.asarray(table[c], dtype=np.float64)) for c in _names(columns)],
+                                schema=schema_for(columns))
 
 
 class EncodedTable(dict):
     """A column dict together with its encoding as a complete Parquet file (``parquet``: bytes-like,
-    written with ``parquet_options``): :func:`write_parquet_atomic` and :class:`TimeseriesWriter`
-    write those bytes instead of encoding the columns again (every sample is encoded once)."""
+    written with ``parquet_options``, schema of ``columns``, default the catalogue):
+    :func:`write_parquet_atomic` and :class:`TimeseriesWriter` write those bytes instead of encoding
+    the columns again (every sample is encoded once)."""
 
-    def __init__(self, table: Mapping[str, np.ndarray], **options):
+    def __init__(self, table: Mapping[str, np.ndarray], columns: Columns | None = None, **options):
         super().__init__(table)
         self.parquet_options = dict(options or TIMESERIES_WRITE_OPTIONS)
-        self.parquet = encode_parquet(table, **self.parquet_options)
+        self.parquet = encode_parquet(table, columns, **self.parquet_options)
 
 
 def _encoding_of(table, options: Mapping) -> Any:
@@ -136,18 +179,20 @@ def _encoding_of(table, options: Mapping) -> Any:
     return None
 
 
-def encode_parquet(table: Mapping[str, np.ndarray], **options) -> "pa.Buffer":
-    """The bytes of a complete Parquet file of a column dict (in memory; ``options`` for
-    ``pyarrow.parquet.write_table``, default :data:`TIMESERIES_WRITE_OPTIONS`)."""
+def encode_parquet(table: Mapping[str, np.ndarray], columns: Columns | None = None, **options) -> "pa.Buffer":
+    """The bytes of a complete Parquet file of a column dict (in memory; schema of ``columns``,
+    default the catalogue; ``options`` for ``pyarrow.parquet.write_table``, default
+    :data:`TIMESERIES_WRITE_OPTIONS`)."""
     sink = pa.BufferOutputStream()
-    pq.write_table(_arrow_table(table), sink, **(options or TIMESERIES_WRITE_OPTIONS))
+    pq.write_table(_arrow_table(table, columns), sink, **(options or TIMESERIES_WRITE_OPTIONS))
     return sink.getvalue()
 
 
-def write_parquet_atomic(path: str | os.PathLike, table: Mapping[str, np.ndarray], **options) -> Path:
+def write_parquet_atomic(path: str | os.PathLike, table: Mapping[str, np.ndarray], columns: Columns | None = None,
+                         **options) -> Path:
     """Write a column dict as Parquet via a temporary file and ``os.replace``.
 
-    ``options`` go to ``pyarrow.parquet.write_table`` (default :data:`TIMESERIES_WRITE_OPTIONS`); an
+    Schema of ``columns`` (default the catalogue); ``options`` go to ``pyarrow.parquet.write_table`` (default :data:`TIMESERIES_WRITE_OPTIONS`); an
     :class:`EncodedTable` encoded with these options is written as its bytes.
     """
     enc = _encoding_of(table, options)
@@ -156,7 +201,7 @@ def write_parquet_atomic(path: str | os.PathLike, table: Mapping[str, np.ndarray
             with open(tmp, "wb") as fh:
                 write_pieces(fh, enc)
         else:
-            pq.write_table(_arrow_table(table), tmp, **(options or TIMESERIES_WRITE_OPTIONS))
+            pq.write_table(_arrow_table(table, columns), tmp, **(options or TIMESERIES_WRITE_OPTIONS))
     return Path(path)
 
 
@@ -169,13 +214,14 @@ class TimeseriesWriter:
     shifted); :meth:`close` writes the footer and renames the file onto ``path`` (``os.replace``),
     :meth:`abort` deletes it, so ``path`` is either the previous complete file or the new complete
     one. Memory: one row group, never the whole run. Also a context manager (aborts on an
-    exception).
+    exception). ``columns``: the schema (default the catalogue; the run's :func:`columns_for`).
     """
 
-    def __init__(self, path: str | os.PathLike, **options):
+    def __init__(self, path: str | os.PathLike, columns: Columns | None = None, **options):
         from fidelity.pqcat import ParquetConcatWriter
 
         self.path = Path(path)
+        self.columns = columns
         self.options = dict(options or TIMESERIES_WRITE_OPTIONS)
         self._w = ParquetConcatWriter(self.path)
         self.tmp = self._w.tmp
@@ -184,7 +230,7 @@ class TimeseriesWriter:
     def write(self, table: Mapping[str, np.ndarray]) -> None:
         n = int(np.asarray(table["t_s"]).size)
         if n:
-            self.write_encoded(_encoding_of(table, self.options) or encode_parquet(table, **self.options), n)
+            self.write_encoded(_encoding_of(table, self.options) or encode_parquet(table, self.columns, **self.options), n)
 
     def write_encoded(self, data, n_rows: int) -> None:
         """Append the row groups of ``data``, a complete encoded Parquet file of ``n_rows`` rows of
@@ -194,7 +240,7 @@ class TimeseriesWriter:
 
     def close(self) -> Path:
         if self.n_rows == 0:   # no samples: a valid file with the schema and no rows
-            self._w.append(encode_parquet(empty_table(), **self.options))
+            self._w.append(encode_parquet(empty_table(_names(self.columns)), self.columns, **self.options))
         return self._w.close()
 
     def abort(self) -> None:
@@ -265,19 +311,20 @@ def iter_parts(parts) -> "Iterator[dict[str, np.ndarray]]":
         yield read_parquet(p)
 
 
-def consolidate_parts(out_dir: str | os.PathLike, n_parts: int | None = None, sinks=()) -> int:
+def consolidate_parts(out_dir: str | os.PathLike, n_parts: int | None = None, sinks=(), columns: Columns | None = None) -> int:
     """Assemble ``DIR/timeseries.parquet`` from the part files (all, or the first ``n_parts`` in chunk
     order) atomically, one row group per part, and return the number of rows.
 
     The parts' encoded row groups are copied as they are (:class:`TimeseriesWriter`,
     fidelity.pqcat: nothing is decoded or re-encoded for the file). Each part is decoded once only
     when ``sinks`` are given, and its table passed to every ``sink(table)`` (e.g. the summary
-    statistics and the envelope reducer); one part is in memory at a time.
+    statistics and the envelope reducer); one part is in memory at a time. ``columns``: the run's
+    (:func:`columns_for`; the schema of the file when there is no part).
     """
     parts = list_parts(out_dir)
     if n_parts is not None:
         parts = parts[:n_parts]
-    with TimeseriesWriter(Path(out_dir) / "timeseries.parquet") as w:
+    with TimeseriesWriter(Path(out_dir) / "timeseries.parquet", columns) as w:
         for p in parts:
             data = p.read_bytes()
             tb = decode_parquet(data) if sinks else None

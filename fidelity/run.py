@@ -180,13 +180,16 @@ def iter_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
     C = run.chunk_samples
     n_chunks = int(math.ceil(ts.size / C))
     from fidelity import signals
+    from fidelity.output import columns_for
+
+    columns = columns_for(mdl)   # the catalogue + one power column per effect registered from outside
 
     for i in range(first_chunk, n_chunks):
         signals.check()  # [integrity] a SIGTERM/SIGHUP whose exception was swallowed stops the run here
         res = integrate_chunk(mdl, state, ts[i * C:(i + 1) * C], method=it.method, rtol=it.rtol, atol=it.atol,
                               max_steps=it.max_steps, tide_events=it.tide_events)
         state = res.state
-        yield i, n_chunks, res, table_from_samples(mdl, res.t, res.Y)
+        yield i, n_chunks, res, table_from_samples(mdl, res.t, res.Y, columns)
         if res.status != 0:
             return
 
@@ -290,6 +293,7 @@ def _run_scenario_pinned(scenario: Scenario, model: str, out_dir, progress, call
             "fingerprint": _fingerprint(scenario, model, model_options),
             "fitted_density": encode_value(fit), "version": __version__,
             "inputs": inputs,  # [integrity] resolved path + SHA-256 of every input file
+            **_extra_columns_entry(mdl),  # effects registered from outside: their columns (resume checks)
             "y0": encode_value(None if y0 is None else setup.y0),
             "y_pre_impact": encode_value(None if y_pre_impact is None else setup.y_pre_impact)})
     from mutual_potential.integrate import initial_state
@@ -343,7 +347,7 @@ def _finalise(setup: Setup, mdl, out: Path | None, store, end: RunEnd, wall: flo
     if out is None:
         table = store.table
     else:
-        table = ParquetColumns(out / "timeseries.parquet") if want_ts else empty_table()
+        table = ParquetColumns(out / "timeseries.parquet") if want_ts else empty_table(_column_names(mdl))
         summary["files"] = {"timeseries": str(out / "timeseries.parquet") if want_ts else None,
                             "envelope": str(out / "envelope.parquet") if want_env else None,
                             "summary": str(out / "summary.json"),
@@ -414,6 +418,7 @@ def resume_run(out_dir: str | os.PathLike, progress=None, callback=None, repair:
     """
     out = Path(out_dir)
     meta = integrity.read_run_json(out)  # [integrity] a corrupt run.json is exit code 2
+    _check_columns(meta, out)            # [integrity] the same effects registered, so the same columns
     scenario = parse_scenario(meta["scenario"], source=meta.get("scenario_source", "<resume>"),
                               base_dir=meta.get("base_dir", "."))
     model, opts = meta["model"], meta.get("model_options") or None
@@ -435,6 +440,39 @@ def resume_run(out_dir: str | os.PathLike, progress=None, callback=None, repair:
         integrity.verify_parts(out, ck[0]["next_chunk"] if ck else 0, ts, scenario.run.chunk_samples)
     with integrity.pinned_inputs(meta.get("inputs")):
         return _resume_pinned(out, meta, scenario, model, opts, ck, progress, callback)
+
+
+def _extra_columns_entry(mdl) -> dict:
+    """run.json's ``extra_columns``: the power columns of the effects registered from outside the
+    package, ``[{"column", "effect"}]`` (fidelity.output.extra_columns); no entry without such an
+    effect, so run.json of a run with the built-in effects is what it was before extensions."""
+    from fidelity.output import columns_for, extra_columns
+
+    extra = extra_columns(columns_for(mdl))
+    return {"extra_columns": extra} if extra else {}
+
+
+def _column_names(mdl) -> tuple:
+    from fidelity.output import columns_for
+
+    return tuple(c.name for c in columns_for(mdl))
+
+
+def _check_columns(meta: dict, out: Path) -> None:
+    """[integrity] The run's column set is part of what a resume checks: the effects registered now
+    must give the columns run.json records (``extra_columns``; none recorded = the built-in effects
+    only), else the parts written before and after would differ (ConfigError, nothing changed)."""
+    from fidelity.output import columns_for, extra_columns
+
+    def fmt(ex):
+        return ", ".join(f"{e['column']} ({e['effect']})" for e in ex) or "none"
+
+    recorded = [{"column": e.get("column"), "effect": e.get("effect")} for e in meta.get("extra_columns") or []]
+    now = extra_columns(columns_for(None))
+    if recorded != now:
+        raise ConfigError("resume", f"the run in '{out}' was written with the extra effect columns [{fmt(recorded)}], "
+                          f"but the effects registered now give [{fmt(now)}]; register the same effects "
+                          "(mutual_potential.effects.register_effect) and nothing else before resuming")
 
 
 def _resume_pinned(out: Path, meta: dict, scenario: Scenario, model: str, opts, ck, progress, callback) -> RunResult:
@@ -479,5 +517,5 @@ def _result_from_files(setup: Setup, out: Path) -> RunResult:
     summary = read_json(out / "summary.json")
     env = read_envelope(out / "envelope.parquet")[0] if (out / "envelope.parquet").is_file() else None
     st = summary["status"]
-    return RunResult(table=empty_table(), summary=summary, status=st, message=summary["stop_reason"],
+    return RunResult(table=empty_table(_column_names(None)), summary=summary, status=st, message=summary["stop_reason"],
                      integrator_status=int(summary["integrator_status"]), out_dir=out, setup=setup, envelope=env)

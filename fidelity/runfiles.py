@@ -18,8 +18,10 @@ fidelity.integrity. What :class:`RunFiles` does with each chunk:
    a resumed run or after an error of the streaming writer, assemble it from the parts by copying
    their encoded row groups (one decoding pass for the reductions) — and write envelope.parquet.
 
-Memory: one part buffer (``part_rows`` x 41 columns x 8 B = 21 MB at 65 536 rows) and its
-encoding, whatever the run length.
+Columns: fidelity.output.columns_for(model) (the catalogue, plus one power column per effect
+registered from outside the package; run.json lists those, and a resume with other registered
+effects is refused, fidelity.run.resume_run). Memory: one part buffer (``part_rows`` x 43 columns
+x 8 B = 23 MB at 65 536 rows) and its encoding, whatever the run length.
 """
 
 from __future__ import annotations
@@ -114,12 +116,14 @@ class RunFiles(_Sink):
         self.info = info
         self.first_chunk = self.next_chunk = info.first_chunk
         self.want_ts, self.want_env = sc.run.output in ("both", "timeseries"), sc.run.output in ("both", "envelope")
+        # the run's columns: the catalogue + one per effect registered from outside (fidelity.output)
+        self.columns = fo.columns_for(info.model)
         self.t0 = self.t_flush = time.monotonic()
         if info.first_chunk == 0:
             # integrated from chunk 0 here: the outputs are fed as the parts are written
             remove_temp_outputs(self.out)
             self.reductions = Reductions(info.setup, info.model, info.t_end_s)
-            self.writer = fo.TimeseriesWriter(self.out / "timeseries.parquet") if self.want_ts else None
+            self.writer = fo.TimeseriesWriter(self.out / "timeseries.parquet", self.columns) if self.want_ts else None
 
     def write(self, chunk: Chunk) -> None:
         self.ck_message = chunk.message
@@ -168,7 +172,7 @@ class RunFiles(_Sink):
             self.reductions = Reductions(setup, self.info.model, self.info.t_end_s)
             parts = fo.list_parts(self.out)[:len(entries)]
             if self.want_ts:
-                fo.consolidate_parts(self.out, len(entries), sinks=(self.reductions,))
+                fo.consolidate_parts(self.out, len(entries), sinks=(self.reductions,), columns=self.columns)
             else:
                 for tb in fo.iter_parts(parts):
                     self.reductions(tb)
@@ -209,8 +213,9 @@ class RunFiles(_Sink):
                 self._write_checkpoint(*checkpoint)
             self.t_flush = time.monotonic()
             return
-        tb = fo.EncodedTable(self.tables[0] if len(self.tables) == 1 else fo.concat_tables(self.tables),
-                             **fo.PART_WRITE_OPTIONS)
+        names = tuple(c.name for c in self.columns)
+        tb = fo.EncodedTable(self.tables[0] if len(self.tables) == 1 else fo.concat_tables(self.tables, names),
+                             self.columns, **fo.PART_WRITE_OPTIONS)
         fo.write_parquet_atomic(fo.part_path(self.out, self.first), tb, **fo.PART_WRITE_OPTIONS)
         # [integrity] manifest entry of the part (SHA-256 of the bytes just written), before its checkpoint
         integrity.record_part(self.out, self.first, self.last, tb, self.state,

@@ -64,7 +64,7 @@ class RunInfo:
 @dataclass(frozen=True)
 class Chunk:
     """One integrated chunk: ``index`` (0-based), ``n_chunks``, ``t`` (its sample times [s]),
-    ``table`` (its output columns, fidelity.output.COLUMNS), ``status``/``message`` (integrator
+    ``table`` (its output columns, fidelity.output.columns_for(model)), ``status``/``message`` (integrator
     status of the chunk, 0 ok), ``state`` (integrator state after it). ``t_reached_s``: last sample
     time, or the integrator's time when the chunk produced no sample."""
 
@@ -356,12 +356,12 @@ class MemorySink(_Sink):
         self.n = 0
 
     def open(self, info: RunInfo) -> None:
-        from fidelity.output import COLUMNS
+        from fidelity.output import columns_for
         from fidelity.run import sample_times
 
         sc = info.setup.scenario
         n = sample_times(sc.run.duration_s, sc.run.output_cadence_s).size
-        self._cols = {c: np.empty(n) for c in COLUMNS}
+        self._cols = {c.name: np.empty(n) for c in columns_for(info.model)}
         self._info = info
 
     def write(self, chunk: Chunk) -> None:

@@ -6,7 +6,10 @@ descriptions (fidelity.record.columns ``COLUMN_INFO``), and the README table (ge
 ``python -m fidelity.listing columns --markdown``, kept equal by tests/test_catalogue.py). The order
 is the column order of ``timeseries.parquet``: ``t_s``, then the shared diagnostics kernel's
 columns (kernels.diagnostics.DIAG_COLUMNS, checked against this catalogue at import, since a kernel
-may import nothing but numpy/numba/math), then any columns contributed by extensions.
+may import nothing but numpy/numba/math), then any columns contributed by extensions (the built-in
+effects' power columns). A run whose model has an effect registered from outside the package
+(effects.register_effect) has one more column per such effect after these
+(:func:`columns_with_effects`).
 
 Frames (DESIGN.md "State vector"): ``N`` inertial (x-y plane = initial orbit plane, z along the
 initial orbit angular momentum); ``A`` / ``B`` the primary's / secondary's principal body frame
@@ -33,7 +36,8 @@ from typing import Iterable
 
 from .kernels.diagnostics import DIAG_COLUMNS
 
-__all__ = ["Column", "FRAMES", "PROVIDERS", "catalogue", "column", "column_names", "extend_catalogue", "markdown_table"]
+__all__ = ["Column", "FRAMES", "PROVIDERS", "catalogue", "column", "column_names", "columns_with_effects",
+           "effect_column", "extend_catalogue", "markdown_table", "registered_column"]
 
 #: Modules that contribute columns with :func:`extend_catalogue` when imported; :func:`catalogue`
 #: imports them before it freezes the catalogue.
@@ -186,10 +190,40 @@ def markdown_table() -> str:
 
 extend_catalogue(_BASE)
 
+def effect_column(effect) -> Column:
+    """The power column of a dissipation effect (mutual_potential.effects.Effect): name
+    ``effect.power_column``, unit W, frame "-", description ``effect.power_description``, viewer
+    series ``power/<effect name>``, source the effect's name."""
+    return Column(effect.power_column, "W", "-", effect.power_description, series=f"power/{effect.name}",
+                  source=effect.name)
+
+
+def columns_with_effects(effects) -> tuple[Column, ...]:
+    """The columns of a run whose model has ``effects`` (in chain order): the catalogue, then the power
+    column of every effect whose column is not in it, i.e. of each effect registered from outside
+    the package (effects.register_effect; the built-ins' columns are in the catalogue)."""
+    cat = catalogue()
+    names = {c.name for c in cat}
+    return cat + tuple(effect_column(e) for e in effects if e.power_column not in names)
+
+
+def registered_column(name: str) -> Column | None:
+    """The catalogue entry of ``name``, else the power column of the registered effect that computes
+    it (effects.register_effect), else None (what the recorders describe a column by)."""
+    for c in catalogue():
+        if c.name == name:
+            return c
+    from .effects import registered_effects
+
+    for e in registered_effects():
+        if e.power_column == name:
+            return effect_column(e)
+    return None
+
+
 # The built-in effects' power columns, one per effect from its declaration (mutual_potential/effects;
-# computed by Model.diagnostics with the effect's compiled kernel). Effects registered later with
-# effects.register_effect add their column to Model.diagnostics only.
+# computed by Model.diagnostics with the effect's compiled kernel). An effect registered later with
+# effects.register_effect adds its column to the run's columns (columns_with_effects), not here.
 from .effects import BUILTIN_EFFECTS as _EFFECTS  # noqa: E402
 
-extend_catalogue([Column(e.power_column, "W", "-", e.power_description, series=f"power/{e.name}", source=e.name)
-                  for e in _EFFECTS])
+extend_catalogue([effect_column(e) for e in _EFFECTS])

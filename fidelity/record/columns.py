@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from mutual_potential.columns import catalogue as _catalogue
+from mutual_potential.columns import catalogue as _catalogue, registered_column as _registered_column
 
 
 class RecordError(ValueError):
@@ -53,6 +53,20 @@ DERIVED_INFO: dict[str, ColumnInfo] = {
 RAD_TO_DEG = 180.0 / math.pi
 
 
+def column_info(name: str) -> ColumnInfo | None:
+    """Unit, description and Rerun sub-path of a recorded column: an output-contract column
+    (:data:`COLUMN_INFO`), a derived one (:data:`DERIVED_INFO`), or the power column of an effect
+    registered from outside the package (mutual_potential.effects.register_effect: unit W, the
+    effect's ``power_description``, series ``power/<effect>``, like the built-in effects' columns);
+    None for any other name."""
+    info = COLUMN_INFO.get(name) or DERIVED_INFO.get(name)
+    if info is None:
+        c = _registered_column(name)
+        if c is not None:
+            info = ColumnInfo(c.unit, c.description, c.series)
+    return info
+
+
 def derived_columns(cols: Mapping[str, np.ndarray], ref: Mapping[str, float]) -> dict[str, np.ndarray]:
     """The :data:`DERIVED_INFO` columns of a batch: ``<angle>_deg`` = degrees of each angle
     column present, ``<energy>_change_J`` = value - ``ref[<energy>]`` (the value at t = 0) [J]."""
@@ -76,7 +90,7 @@ _FALLBACK_COLORS = [(44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)
 
 
 def _unit_of(key: str) -> str:
-    info = COLUMN_INFO.get(key) or DERIVED_INFO.get(key)
+    info = column_info(key)
     if info is not None:
         return info.unit
     for suffix, unit in (("_m_s", "m/s"), ("_rad", "rad"), ("_deg", "deg"), ("_J", "J"), ("_m", "m"), ("_s", "s")):
@@ -144,7 +158,7 @@ def _check_batch(t: Any, columns: Mapping[str, Any], *, what: str, strict_names:
     for name, arr in columns.items():
         if not isinstance(name, str) or not _KEY_RE.match(name):
             raise RecordError(f"{what}: column name {name!r} is not an identifier")
-        if strict_names and name not in COLUMN_INFO and name not in DERIVED_INFO:
+        if strict_names and column_info(name) is None:
             raise RecordError(f"{what}: column {name!r} is not an output-contract column "
                               f"(DESIGN.md 'Output contract')")
         a = np.ascontiguousarray(arr, dtype=np.float64)

@@ -13,7 +13,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from .columns import COLUMN_INFO, RecordError, _unit_of
+from .columns import RecordError, _unit_of, column_info
 
 
 @numba.njit(cache=True)
@@ -261,7 +261,7 @@ def _json_schema(title: str, names: Sequence[str], diff: bool) -> bytes:
     typ: Any = ["number", "null"]
     props: dict[str, Any] = {"t_s": {"type": "number", "description": "simulation time [s]"}}
     for k in names:
-        info = COLUMN_INFO.get(k)
+        info = column_info(k)
         desc = info.description if info is not None else k
         if diff:
             desc = f"difference of {desc} between models (caller's sign convention)"

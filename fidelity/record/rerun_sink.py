@@ -10,8 +10,8 @@ import numpy as np
 
 from .base import _FileRecorder, _poses
 from .blueprint import rerun_blueprint
-from .columns import (COLUMN_INFO, DERIVED_INFO, RAD_TO_DEG, RecordError, _check_batch, _check_mesh, _check_model,
-                      _color, _COLORS, _unit_of)
+from .columns import (RAD_TO_DEG, RecordError, _check_batch, _check_mesh, _check_model, _color, _COLORS, _unit_of,
+                      column_info)
 
 
 def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -29,7 +29,7 @@ def _target(name: str, diff: bool = False):
 
     Angles are shown in degrees (as in report.md and the PNGs); everything else in SI. Unknown
     difference keys become ``/diff/<key>``."""
-    info = COLUMN_INFO.get(name) or DERIVED_INFO.get(name)
+    info = column_info(name)
     if info is None:
         return (name, _unit_of(name), 1.0) if diff else None
     if info.rerun_path is None:
