@@ -42,6 +42,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 from fidelity.units import DAY_S, YEAR_S
 from mutual_potential.defaults import DEFAULT_MAX_STEPS
+from fidelity import effect_tables  # [dissipation.<effect>] sub-tables of effects registered from outside
 
 __all__ = [
     "ConfigError",
@@ -345,6 +346,8 @@ class Scenario:
     options: dict = field(default_factory=dict)
     source: str = "<dict>"
     base_dir: str = "."
+    #: ``[dissipation.<effect>]`` sub-tables of effects registered from outside (fidelity.effect_tables)
+    extra_effects: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ conversions
     def to_dict(self) -> dict:
@@ -360,6 +363,8 @@ class Scenario:
                 d[f.name] = _plain(v)
             out[sec] = d
         out["options"] = _plain(dict(self.options))
+        if self.extra_effects:  # [dissipation.<effect>] sub-tables (none: the dict is as before)
+            out["dissipation"].update(_plain(dict(self.extra_effects)))
         return out
 
     def fingerprint(self) -> str:
@@ -388,6 +393,8 @@ class Scenario:
             sec, name = parts[0], ".".join(parts[1:])
             if sec not in SECTIONS and sec != "options":
                 raise ConfigError(key, f"unknown section '{sec}'{_suggest(sec, ALL_TOP)}")
+            if sec == "dissipation" and effect_tables.override(d, name, value):  # dissipation.<effect>.<key>
+                continue
             if sec != "options":
                 valid = [f.name for f in dataclasses.fields(SECTIONS[sec])]
                 if name not in valid:
@@ -729,7 +736,8 @@ def parse_scenario(data: Mapping, *, source: str = "<dict>", base_dir: str | os.
     for key in data:
         if key not in ALL_TOP:
             raise ConfigError(key, f"unknown section '{key}'{_suggest(key, ALL_TOP)}")
-    kwargs: dict[str, Any] = {}
+    data, extra = effect_tables.split_dissipation(data)  # [dissipation.<effect>] sub-tables
+    kwargs: dict[str, Any] = {"extra_effects": extra} if extra else {}
     for sec, cls in SECTIONS.items():
         if sec in data:
             kwargs[sec] = _coerce(sec, cls, data[sec])

@@ -270,6 +270,7 @@ def build_system(scenario: Scenario, density_primary: float | None = None,
     :func:`model_uses_primary_figure`) a non-spherical primary is replaced by
     :func:`sphere_equivalent` (same mass, volume-equivalent radius).
     """
+    from fidelity import effect_tables
     from mutual_potential import models
 
     A = make_body(scenario.primary, "primary", density_primary)
@@ -277,6 +278,7 @@ def build_system(scenario: Scenario, density_primary: float | None = None,
         A = sphere_equivalent(A)
     B = make_body(scenario.secondary, "secondary", density_secondary)
     return models.SystemSpec(G=scenario.system.G, primary=A, secondary=B, order=scenario.hifi.order,
+                             effects=effect_tables.system_effects(scenario, on=dissipation),  # [dissipation.<effect>]
                              **_dissipation_specs(scenario, on=dissipation))
 
 

@@ -198,3 +198,122 @@ def test_builtin_registration_is_the_one_line_in_the_chain(monkeypatch):
     monkeypatch.setattr(ec, "BUILTIN", ((k0, n0 + 1),) + ((ec.BUILTIN_KERNELS[1], ec.BUILTIN_SIZES[1]),))
     with pytest.raises(AssertionError, match="n_params"):
         fx._builtin_effects()
+
+
+# ------------------------------------------------------------------------------------------------
+# The run's files (fidelity.output.columns_for): an extra effect's power column is in
+# timeseries.parquet and the recordings like the built-in effects' columns, and resume checks it.
+
+RUN_DAYS, RUN_CADENCE = 2.0, 300.0     # the grid of T above: 577 samples, the same quadrature regime
+
+
+def _run_scenario(overrides, out=None, recorder=None):
+    from fidelity.config import load_scenario
+    from fidelity.run import run_scenario
+
+    sc = load_scenario("didymos-post-dart").with_overrides(
+        {"run.days": RUN_DAYS, "run.output_cadence_s": RUN_CADENCE, **overrides})
+    return run_scenario(sc, model="simple", out_dir=out, recorder=recorder)
+
+
+def test_extra_effect_power_column_in_the_run_files_and_resume_checks_it(drag_registered, tmp_path):
+    import json
+
+    import pyarrow.parquet as pq
+
+    from fidelity.config import ConfigError
+    from fidelity.output import COLUMNS, read_parquet
+    from fidelity.record import McapRecorder, MultiRecorder, RerunRecorder, read_mcap_table, read_rrd_scalars
+    from fidelity.run import resume_run
+
+    # conservative reference (every effect off, drag off): the integrator's E error on this trajectory
+    cons = _run_scenario({"dissipation.tides": False, "dissipation.npa": False})
+    assert cons.status == "completed"
+    Ec = np.asarray(cons.table["energy_total_J"])
+    dE_cons = np.max(np.abs(Ec - Ec[0]))
+    assert np.all(np.asarray(cons.table["power_spin_drag_W"]) == 0.0)   # registered, off: a zero column
+
+    # drag on through the scenario ([dissipation.spin_drag]), spin-down time I_A / c = 100 days
+    IA = max(cons.setup.system.primary.inertia)
+    c = IA / (100 * DAY)
+    out = tmp_path / "run"
+    rec = MultiRecorder([McapRecorder(tmp_path / "r.mcap"), RerunRecorder(tmp_path / "r.rrd", write_rbl=False,
+                                                                         models=("simple",))])
+    with rec:
+        res = _run_scenario({"dissipation.spin_drag.enabled": True, "dissipation.spin_drag.c": c}, out, rec)
+    assert res.status == "completed"
+    assert res.setup.system.effects["spin_drag"] == SpinDragSpec(True, c)
+
+    # the column and its metadata, after the catalogue's (which keep their order and metadata)
+    ts = out / "timeseries.parquet"
+    schema = pq.read_schema(ts)
+    assert tuple(schema.names) == COLUMNS + ("power_spin_drag_W",)
+    f = schema.field("power_spin_drag_W")
+    assert str(f.type) == "double"
+    assert f.metadata == {b"unit": b"W", b"description": EFFECT.power_description.encode()}
+    assert json.loads((out / "run.json").read_text())["extra_columns"] == [
+        {"column": "power_spin_drag_W", "effect": "spin_drag"}]
+    d = read_parquet(ts)
+    wA = np.column_stack([d["wA_x"], d["wA_y"], d["wA_z"]])
+    assert np.allclose(d["power_spin_drag_W"], -c * np.sum(wA ** 2, axis=1), rtol=1e-14, atol=0.0)
+
+    # energy: E(t) - E(0) = int sum_j P_j dt over every effect's column in the file (tolerance as above)
+    t, E = d["t_s"], d["energy_total_J"]
+    assert np.array_equal(t, T)
+    W, qerr = _trapz(t, d["power_tides_W"] + d["power_npa_W"] + d["power_spin_drag_W"])
+    tol_E = 10 * dE_cons + 3 * qerr + 1e-13 * np.max(np.abs(E))
+    resid_E = np.abs((E[::2] - E[0]) - W)
+    k = int(np.argmax(resid_E / tol_E))
+    print(f"run files: dE = {E[-1] - E[0]:.6e} J, int P = {W[-1]:.6e} J, worst residual {resid_E[k]:.3e} J "
+          f"vs tolerance {tol_E[k]:.3e} J (dE_cons {dE_cons:.3e}, quadrature {qerr[k]:.3e})")
+    assert np.all(resid_E <= tol_E)
+    assert abs(E[-1] - E[0]) > 1e4 * np.max(tol_E)
+
+    # the recordings: an MCAP state field described by the effect, a Rerun series power/spin_drag
+    mc = read_mcap_table(tmp_path / "r.mcap", "/simple/state")
+    assert np.array_equal(mc["power_spin_drag_W"], d["power_spin_drag_W"])
+    from mcap.reader import make_reader
+
+    with open(tmp_path / "r.mcap", "rb") as fh:
+        sch = [s for s in make_reader(fh).get_summary().schemas.values() if s.name == "fidelity.ModelState"]
+    prop = json.loads(sch[0].data)["properties"]["power_spin_drag_W"]
+    assert prop["description"] == f"{EFFECT.power_description} [W]"
+    rt, rv = read_rrd_scalars(tmp_path / "r.rrd", "/simple/power/spin_drag")["/simple/power/spin_drag"]
+    assert np.array_equal(rt, t) and np.array_equal(rv, d["power_spin_drag_W"])
+
+    # resume refuses when the registered effects differ (the column set is part of what it checks)
+    effects.unregister_effect(EFFECT.name)
+    try:
+        with pytest.raises(ConfigError, match="extra effect columns"):
+            resume_run(out)
+        plain = tmp_path / "plain"           # a run with the built-in effects only ...
+        _run_scenario({"run.days": 0.25}, plain)
+        assert "extra_columns" not in json.loads((plain / "run.json").read_text())
+        assert pq.read_schema(plain / "timeseries.parquet").names == list(COLUMNS)
+    finally:
+        effects.register_effect(EFFECT)
+    with pytest.raises(ConfigError, match="extra effect columns"):    # ... resumed with the drag registered
+        resume_run(plain)
+    assert resume_run(out).status == "completed"                      # the same effects: re-finalised
+
+
+def test_dissipation_subtable_is_validated_by_the_effect_spec(drag_registered):
+    from fidelity.config import ConfigError, load_scenario, parse_scenario
+
+    sc = load_scenario("didymos-post-dart")
+    on = sc.with_overrides({"dissipation.spin_drag.enabled": True, "dissipation.spin_drag.c": 2})
+    assert on.extra_effects == {"spin_drag": {"enabled": True, "c": 2}}
+    assert parse_scenario(on.to_dict()).fingerprint() == on.fingerprint() != sc.fingerprint()
+    assert "spin_drag" not in sc.to_dict()["dissipation"]                  # none: the scenario as before
+    for key, value, match in (("dissipation.spin_drag.cc", 1.0, "dissipation.spin_drag.cc"),
+                              ("dissipation.spin_drag.c", -1.0, "dissipation.spin_drag.c"),
+                              ("dissipation.spin_drag.enabled", 1, "dissipation.spin_drag.enabled"),
+                              ("dissipation.no_such_effect.c", 1.0, "no registered effect")):
+        with pytest.raises(ConfigError, match=match):
+            sc.with_overrides({key: value})
+    effects.unregister_effect(EFFECT.name)
+    try:
+        with pytest.raises(ConfigError, match="no registered effect"):
+            parse_scenario(on.to_dict())
+    finally:
+        effects.register_effect(EFFECT)

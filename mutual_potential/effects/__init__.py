@@ -20,10 +20,10 @@ import pkgutil
 
 from ..errors import SpecError
 from ..kernels import effect_chain as _ec
-from .base import Effect, EffectSet, spec_of
+from .base import Effect, EffectSet, spec_from_table, spec_of
 
 __all__ = ["BUILTIN_EFFECTS", "Effect", "EffectSet", "effect_set", "register_effect", "registered_effects",
-           "unregister_effect", "spec_of"]
+           "unregister_effect", "spec_from_table", "spec_of", "extra_effects"]
 
 #: Modules of this package that are not effects.
 _NOT_EFFECTS = ("base", "chain")
@@ -62,6 +62,11 @@ BUILTIN_EFFECTS = _builtin_effects()
 
 _EXTRA: list = []
 
+
+
+def extra_effects() -> tuple:
+    """The effects registered from outside the package, in registration order."""
+    return tuple(_EXTRA)
 
 
 def registered_effects() -> tuple:

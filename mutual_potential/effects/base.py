@@ -100,6 +100,42 @@ def spec_values(d, keys: Mapping[str, str]) -> dict:
     return {f: getattr(d, k) for k, f in keys.items()}
 
 
+def _typed(where: str, f, v):
+    """``v`` checked against the annotation of spec field ``f`` (bool, int, float, str; other
+    annotations are left to the spec's own validation); an int is accepted for a float."""
+    t = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+    t = t.split("|")[0].strip()
+    if t == "bool" and not isinstance(v, bool):
+        raise SpecError(f"{where} must be true or false, got {v!r}", where)
+    if t in ("float", "int") and (isinstance(v, bool) or not isinstance(v, (int, float))):
+        raise SpecError(f"{where} must be a number, got {v!r}", where)
+    if t == "int" and isinstance(v, float):
+        if not v.is_integer():
+            raise SpecError(f"{where} must be an integer, got {v!r}", where)
+        v = int(v)
+    if t == "float":
+        v = float(v)
+    if t == "str" and not isinstance(v, str):
+        raise SpecError(f"{where} must be a string, got {v!r}", where)
+    return v
+
+
+def spec_from_table(effect: Effect, table: Mapping):
+    """The spec of ``effect`` from a table of its spec's fields (a scenario's
+    ``[dissipation.<effect name>]`` sub-table, fidelity.effect_tables): each key must be a field of
+    ``effect.spec``, its value of the field's type (bool, int, float, str; an int for a float), and
+    the spec validates the values (``__post_init__``). Fields not given take the spec's defaults.
+    Raises SpecError with ``field`` = ``"<effect name>.<key>"``."""
+    fields = {f.name: f for f in dataclasses.fields(effect.spec)}
+    kw = {}
+    for k, v in table.items():
+        where = f"{effect.name}.{k}"
+        if k not in fields:
+            raise SpecError(f"{where}: unknown key; the fields of {effect.spec.__name__} are {', '.join(fields)}", where)
+        kw[k] = _typed(where, fields[k], v)
+    return effect.spec(**kw)
+
+
 def spec_of(system, effect: Effect):
     """The spec of ``effect`` in ``system``: a built-in's field, else ``system.effects[name]``, else
     the effect switched off (``effect.spec()``)."""
