@@ -12,6 +12,10 @@ Built-in effects run through cached, compiled right-hand sides (their kernels ar
 kernels.effect_chain.BUILTIN_KERNELS); with an effect registered from outside, the models get
 uncached closures over the longer chain (mutual_potential/effects/chain.py): correct, but compiled
 anew in every process (tens of seconds).
+
+An extra effect's power column is in the run's files after the catalogue's columns
+(fidelity.output.columns_for); a scenario switches it on with a ``[dissipation.<name>]`` sub-table of
+its spec's fields (:func:`spec_from_table`, fidelity/effect_tables.py).
 """
 from __future__ import annotations
 
