@@ -53,13 +53,13 @@ DERIVED_INFO: dict[str, ColumnInfo] = {
 RAD_TO_DEG = 180.0 / math.pi
 
 
-def column_info(name: str) -> ColumnInfo | None:
+def column_info(name: str, derived: bool = True) -> ColumnInfo | None:
     """Unit, description and Rerun sub-path of a recorded column: an output-contract column
-    (:data:`COLUMN_INFO`), a derived one (:data:`DERIVED_INFO`), or the power column of an effect
-    registered from outside the package (mutual_potential.effects.register_effect: unit W, the
-    effect's ``power_description``, series ``power/<effect>``, like the built-in effects' columns);
-    None for any other name."""
-    info = COLUMN_INFO.get(name) or DERIVED_INFO.get(name)
+    (:data:`COLUMN_INFO`), a derived one (:data:`DERIVED_INFO`; not with ``derived=False``), or the
+    power column of an effect registered from outside the package
+    (mutual_potential.effects.register_effect: unit W, the effect's ``power_description``, series
+    ``power/<effect>``, like the built-in effects' columns); None for any other name."""
+    info = COLUMN_INFO.get(name) or (DERIVED_INFO.get(name) if derived else None)
     if info is None:
         c = _registered_column(name)
         if c is not None:

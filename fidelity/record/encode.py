@@ -261,7 +261,7 @@ def _json_schema(title: str, names: Sequence[str], diff: bool) -> bytes:
     typ: Any = ["number", "null"]
     props: dict[str, Any] = {"t_s": {"type": "number", "description": "simulation time [s]"}}
     for k in names:
-        info = column_info(k)
+        info = column_info(k, derived=False)   # derived fields are described by their name (as before)
         desc = info.description if info is not None else k
         if diff:
             desc = f"difference of {desc} between models (caller's sign convention)"
