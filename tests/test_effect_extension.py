@@ -78,6 +78,20 @@ def _trapz(t, f):
     return W, np.abs(W - _cumtrapz(t[::2], f[::2])) / 3.0
 
 
+def _check_energy(label, t, d, dE_cons):
+    """E(t) - E(0) = int (P_tides + P_npa + P_spin_drag) dt at the even samples, within 10 dE_cons +
+    3 x the quadrature estimate + rounding of E (module docstring); the drag's work is resolved."""
+    E = d["energy_total_J"]
+    W, qerr = _trapz(t, d["power_tides_W"] + d["power_npa_W"] + d["power_spin_drag_W"])
+    tol_E = 10 * dE_cons + 3 * qerr + 1e-13 * np.max(np.abs(E))
+    resid_E = np.abs((E[::2] - E[0]) - W)
+    k = int(np.argmax(resid_E / tol_E))
+    print(f"{label}: dE = {E[-1] - E[0]:.6e} J, int P = {W[-1]:.6e} J, worst residual {resid_E[k]:.3e} J "
+          f"vs tolerance {tol_E[k]:.3e} J (dE_cons {dE_cons:.3e}, quadrature {qerr[k]:.3e})")
+    assert np.all(resid_E <= tol_E)
+    assert abs(E[-1] - E[0]) > 1e4 * np.max(tol_E)    # the drag's work is resolved, not noise
+
+
 def _H(d):
     return np.column_stack([d["Hx"], d["Hy"], d["Hz"]])
 
@@ -117,16 +131,7 @@ def test_extra_effect_energy_momentum_and_bit_identity(model, drag_registered):
     assert np.all(d["power_npa_W"] == 0.0)
 
     # energy: E(t) - E(0) = int sum_j P_j dt
-    E = d["energy_total_J"]
-    P = d["power_tides_W"] + d["power_npa_W"] + d["power_spin_drag_W"]
-    W, qerr = _trapz(T, P)
-    tol_E = 10 * dE_cons + 3 * qerr + 1e-13 * np.max(np.abs(E))
-    resid_E = np.abs((E[::2] - E[0]) - W)
-    k = int(np.argmax(resid_E / tol_E))
-    print(f"{model}: dE = {E[-1] - E[0]:.6e} J, int P = {W[-1]:.6e} J, worst residual {resid_E[k]:.3e} J "
-          f"vs tolerance {tol_E[k]:.3e} J (dE_cons {dE_cons:.3e}, quadrature {qerr[k]:.3e})")
-    assert np.all(resid_E <= tol_E)
-    assert abs(E[-1] - E[0]) > 1e4 * np.max(tol_E)    # the drag's work is resolved, not noise
+    _check_energy(model, T, d, dE_cons)
 
     # angular momentum: H(t) - H(0) = int Gamma_A dt, Gamma_A = -c wA (N components)
     GA = np.array([-c * (RA[k] @ Y[k, 10:13]) for k in range(T.size)])
@@ -258,16 +263,9 @@ def test_extra_effect_power_column_in_the_run_files_and_resume_checks_it(drag_re
     assert np.allclose(d["power_spin_drag_W"], -c * np.sum(wA ** 2, axis=1), rtol=1e-14, atol=0.0)
 
     # energy: E(t) - E(0) = int sum_j P_j dt over every effect's column in the file (tolerance as above)
-    t, E = d["t_s"], d["energy_total_J"]
+    t = d["t_s"]
     assert np.array_equal(t, T)
-    W, qerr = _trapz(t, d["power_tides_W"] + d["power_npa_W"] + d["power_spin_drag_W"])
-    tol_E = 10 * dE_cons + 3 * qerr + 1e-13 * np.max(np.abs(E))
-    resid_E = np.abs((E[::2] - E[0]) - W)
-    k = int(np.argmax(resid_E / tol_E))
-    print(f"run files: dE = {E[-1] - E[0]:.6e} J, int P = {W[-1]:.6e} J, worst residual {resid_E[k]:.3e} J "
-          f"vs tolerance {tol_E[k]:.3e} J (dE_cons {dE_cons:.3e}, quadrature {qerr[k]:.3e})")
-    assert np.all(resid_E <= tol_E)
-    assert abs(E[-1] - E[0]) > 1e4 * np.max(tol_E)
+    _check_energy("run files", t, d, dE_cons)
 
     # the recordings: an MCAP state field described by the effect, a Rerun series power/spin_drag
     mc = read_mcap_table(tmp_path / "r.mcap", "/simple/state")
