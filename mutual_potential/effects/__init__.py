@@ -12,6 +12,10 @@ Built-in effects run through cached, compiled right-hand sides (their kernels ar
 kernels.effect_chain.BUILTIN_KERNELS); with an effect registered from outside, the models get
 uncached closures over the longer chain (mutual_potential/effects/chain.py): correct, but compiled
 anew in every process (tens of seconds).
+
+An extra effect's power column is in the run's files after the catalogue's columns
+(fidelity.output.columns_for); a scenario switches it on with a ``[dissipation.<name>]`` sub-table of
+its spec's fields (:func:`spec_from_table`, fidelity/effect_tables.py).
 """
 from __future__ import annotations
 
@@ -20,10 +24,10 @@ import pkgutil
 
 from ..errors import SpecError
 from ..kernels import effect_chain as _ec
-from .base import Effect, EffectSet, spec_of
+from .base import Effect, EffectSet, spec_from_table, spec_of
 
 __all__ = ["BUILTIN_EFFECTS", "Effect", "EffectSet", "effect_set", "register_effect", "registered_effects",
-           "unregister_effect", "spec_of"]
+           "unregister_effect", "spec_from_table", "spec_of", "extra_effects"]
 
 #: Modules of this package that are not effects.
 _NOT_EFFECTS = ("base", "chain")
@@ -62,6 +66,11 @@ BUILTIN_EFFECTS = _builtin_effects()
 
 _EXTRA: list = []
 
+
+
+def extra_effects() -> tuple:
+    """The effects registered from outside the package, in registration order."""
+    return tuple(_EXTRA)
 
 
 def registered_effects() -> tuple:
