@@ -29,6 +29,7 @@ import warnings
 from pathlib import Path
 
 from fidelity.config import ConfigError, Scenario
+from fidelity.output import COLUMNS as _OUTPUT_COLUMNS
 
 __all__ = [
     "DEFAULT_MAX_OUTPUT_GB",
@@ -46,11 +47,13 @@ __all__ = [
 ]
 
 #: Default limit on the time-series size [GB = 1e9 bytes]. The paper's longest runs (200 yr at the
-#: 600-s cadence, 10.5 M samples) make 3.5 GB; 8 GB leaves room for finer cadences of such runs
-#: while refusing a typo (cadence 0.001 s for half a year: 5.2 TB) before it exhausts memory or disk.
+#: 600-s cadence, 10.5 M samples) make 3.6 GB; 8 GB leaves room for finer cadences of such runs
+#: while refusing a typo (cadence 0.001 s for half a year: 5.4 TB) before it exhausts memory or disk.
 DEFAULT_MAX_OUTPUT_GB = 8.0
-#: Bytes per output sample: 41 float64 columns (fidelity.output.COLUMNS).
-BYTES_PER_SAMPLE = 41 * 8
+#: Bytes per output sample: one float64 per column of the catalogue (fidelity.output.COLUMNS, 43
+#: with the built-in effects' power columns; an effect registered from outside adds one more, which
+#: this estimate leaves out: a few per cent).
+BYTES_PER_SAMPLE = len(_OUTPUT_COLUMNS) * 8
 ENV_MAX_OUTPUT = "FIDELITY_MAX_OUTPUT_GB"
 
 
