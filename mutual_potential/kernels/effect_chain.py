@@ -46,11 +46,7 @@ BUILTIN_KERNELS = tuple(k for k, _ in BUILTIN)
 BUILTIN_SIZES = tuple(n for _, n in BUILTIN)
 
 
-#: The sum's starting value, and what a kernel returns for an output it does not contribute: -0.0,
-#: the exact additive identity (x + -0.0 = x for every x, signed zeros included), so the compiler may
-#: drop those additions under strict IEEE arithmetic; with +0.0 it may not (-0.0 + 0.0 = +0.0). The
-#: sum of the contributions is the same either way.
-_ZERO13 = (-0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0)
+_ZERO13 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -87,10 +83,8 @@ def make_effects_sum(chain, sizes):
     numbers of parameters) over the packed array ``ep``:
     ``esum(ep, rx, ..., m) -> (GA_C, GB_C, GB_body, acc_C, P)`` (inline="always").
 
-    The sums start at -0.0 and add the effects in chain order, so a single active effect's terms pass
-    through exactly (-0.0 + x = x); a kernel returns -0.0 for an output it does not contribute, so
-    those additions fold away (see _ZERO13; measured on the simple inertial RHS: 97 -> 92 ns, the
-    secondary-frame form 116 -> 88 ns, quiet machine). Generated with one direct call per kernel at a constant offset:
+    The sums start at 0.0 and add the effects in chain order, so a single active effect's terms pass
+    through exactly (0.0 + x = x). Generated with one direct call per kernel at a constant offset:
     numba inlines direct calls of ``inline="always"`` kernels (a call through a literal_unroll loop
     variable stays a call), and constant offsets let the compiler fold the parameter addresses
     (measured on the simple model's right-hand side: dynamic offsets +15 ns of ~100 ns)."""

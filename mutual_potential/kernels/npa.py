@@ -112,7 +112,7 @@ def npa_effect(ep, o, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbbx
     """NPA damping as an effect (kernels/effect_chain.py protocol): a torque on B in B body components
     from the body rate (wbbx, wbby, wbbz) and the principal moments IB*; power = w . Gamma [W]."""
     gx, gy, gz, P = npa_torque_power_at(wbbx, wbby, wbbz, IB1, IB2, IB3, ep, o)
-    return -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, gx, gy, gz, -0.0, -0.0, -0.0, P  # -0.0: effect_chain._ZERO13
+    return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, gx, gy, gz, 0.0, 0.0, 0.0, P
 
 
 @njit(cache=True)

@@ -126,7 +126,7 @@ def tide_effect(ep, o, rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, wbb
     the orbit acceleration gamma_orb in C, power = dE/dt [W]."""
     GAx, GAy, GAz, GBx, GBy, GBz, gx, gy, gz, P = tidal_at(rx, ry, rz, vx, vy, vz, wax, way, waz,
                                                           wbx, wby, wbz, ep, o)
-    return GAx, GAy, GAz, GBx, GBy, GBz, -0.0, -0.0, -0.0, gx, gy, gz, P  # -0.0: effect_chain._ZERO13
+    return GAx, GAy, GAz, GBx, GBy, GBz, 0.0, 0.0, 0.0, gx, gy, gz, P
 
 
 @njit(cache=True)
