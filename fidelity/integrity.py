@@ -247,7 +247,8 @@ def record_part(out_dir: str | os.PathLike, first_chunk: int, last_chunk: int, t
     cross-check the checkpoint). ``sha256``: the hash of the bytes the caller has just written
     (computed from them in memory, so the file is not read back), else the file is hashed.
     """
-    from fidelity.output import encode_integrator_state, part_path, write_json_atomic
+    from fidelity.io_util import atomic_write_json
+    from fidelity.output import encode_integrator_state, part_path
 
     if not 0 <= first_chunk <= last_chunk:
         raise ValueError(f"bad chunk range {first_chunk}..{last_chunk}")
@@ -257,7 +258,7 @@ def record_part(out_dir: str | os.PathLike, first_chunk: int, last_chunk: int, t
         sha256 = _sha_cached(p, use_cache=False)
     else:  # the file as written by this process: its stat and hash (verify_parts trusts own writes)
         _VERIFIED[str(p.resolve())] = (*_stat_key(p), sha256)
-    write_json_atomic(sidecar_path(out_dir, first_chunk), {
+    atomic_write_json(sidecar_path(out_dir, first_chunk), {
         "sidecar_version": SIDECAR_VERSION, "index": int(first_chunk), "first_chunk": int(first_chunk),
         "last_chunk": int(last_chunk), "file": p.name, "rows": int(t.size),
         "t_first_s": float(t[0]).hex() if t.size else None, "t_last_s": float(t[-1]).hex() if t.size else None,

@@ -36,9 +36,6 @@ __all__ = [
     "write_pieces",
     "write_bytes_atomic",
     "read_json",
-    "tmp_name",
-    "write_text_atomic",
-    "write_json_atomic",
 ]
 
 
@@ -80,19 +77,9 @@ def atomic_path(path: str | os.PathLike, *, mkdir: bool = True) -> Iterator[Path
             tmp.unlink()
 
 
-def _write_synced(tmp: Path, text: str, encoding: str) -> None:
-    with open(tmp, "w", encoding=encoding) as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
 def atomic_write_text(path: str | os.PathLike, text: str, *, encoding: str = "utf-8") -> Path:
     """Write ``text`` to ``path`` atomically (temporary file, fsync, ``os.replace``); returns the path."""
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        _write_synced(tmp, text, encoding)
-    return path
+    return write_bytes_atomic(path, text.encode(encoding), fsync=True)
 
 
 def json_default(o: Any) -> Any:
@@ -232,8 +219,3 @@ def read_json(path: str | os.PathLike) -> Any:
     with open(path) as fh:
         return json.load(fh)
 
-
-#: Names used by the run and recording writers (the same functions under their older names).
-tmp_name = temporary_sibling
-write_text_atomic = atomic_write_text
-write_json_atomic = atomic_write_json

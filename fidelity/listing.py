@@ -13,7 +13,6 @@ they are equal, so the README cannot drift from the code)::
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
 from pathlib import Path
@@ -158,11 +157,9 @@ def main(argv=None) -> int:
                   file=sys.stderr)
         return 1 if stale else 0
     if new != text:
-        from fidelity.output import _tmp_name
+        from fidelity.io_util import atomic_write_text
 
-        tmp = _tmp_name(path)   # atomic: temporary file next to the README, then os.replace
-        tmp.write_text(new, encoding="utf-8")
-        os.replace(tmp, path)
+        atomic_write_text(path, new)
     return 0
 
 

@@ -23,10 +23,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from fidelity.io_util import atomic_path, read_json, tmp_name, write_json_atomic, write_pieces  # noqa: F401
+from fidelity.io_util import atomic_path, read_json, write_pieces  # noqa: F401  (read_json: re-exported)
 from mutual_potential.columns import Column, catalogue as _catalogue, columns_with_effects
 
-_tmp_name = tmp_name  # old private name (fidelity.envelope used it)
 
 __all__ = [
     "COLUMNS",
@@ -41,7 +40,6 @@ __all__ = [
     "encode_parquet",
     "read_parquet",
     "ParquetColumns",
-    "write_json_atomic",
     "read_json",
     "part_path",
     "list_parts",

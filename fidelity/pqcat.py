@@ -273,11 +273,11 @@ class ParquetConcatWriter:
     """
 
     def __init__(self, path: str | os.PathLike):
-        from fidelity.io_util import tmp_name
+        from fidelity.io_util import temporary_sibling
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = tmp_name(self.path)
+        self.tmp = temporary_sibling(self.path)
         self._fh = open(self.tmp, "wb")
         self._fh.write(_MAGIC)
         self._pos = len(_MAGIC)

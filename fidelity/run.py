@@ -49,7 +49,7 @@ import numpy as np
 
 from fidelity import integrity, preflight
 from fidelity.config import ConfigError, Scenario, parse_scenario
-from fidelity.io_util import read_json, write_json_atomic
+from fidelity.io_util import read_json, atomic_write_json
 from fidelity.output import ParquetColumns, decode_value, empty_table, encode_value, table_from_samples  # noqa: F401
 from fidelity.runfiles import RunFiles, check_out_dir, drop_stale_parts
 from fidelity.runsummary import build_summary, git_hash  # noqa: F401 (git_hash: public helper)
@@ -287,7 +287,7 @@ def _run_scenario_pinned(scenario: Scenario, model: str, out_dir, progress, call
         check_out_dir(out)
         out.mkdir(parents=True, exist_ok=True)
         fit = setup.density_fit.density if setup.density_fit is not None else None
-        write_json_atomic(out / "run.json", {
+        atomic_write_json(out / "run.json", {
             "checkpoint_version": CHECKPOINT_VERSION, "model": model, "model_options": model_options or {},
             "scenario": scenario.to_dict(), "scenario_source": scenario.source, "base_dir": scenario.base_dir,
             "fingerprint": _fingerprint(scenario, model, model_options),
@@ -352,12 +352,12 @@ def _finalise(setup: Setup, mdl, out: Path | None, store, end: RunEnd, wall: flo
                             "envelope": str(out / "envelope.parquet") if want_env else None,
                             "summary": str(out / "summary.json"),
                             "checkpoint": str(out / "checkpoint.json"), "parts": str(out / "parts")}
-        write_json_atomic(out / "summary.json", summary)
+        atomic_write_json(out / "summary.json", summary)
         if not want_ts and end.status == "completed":
             # the checkpoint says so first, so a resume never looks for the parts' manifest
             ck = read_json(out / "checkpoint.json")
             ck["parts_removed"] = True
-            write_json_atomic(out / "checkpoint.json", ck)
+            atomic_write_json(out / "checkpoint.json", ck)
             drop_stale_parts(out, 0)
     return RunResult(table=table, summary=summary, status=end.status, message=end.message,
                      integrator_status=end.integrator_status, out_dir=out, setup=setup, envelope=envelope)

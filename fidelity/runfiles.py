@@ -33,7 +33,7 @@ from pathlib import Path
 from fidelity import integrity
 from fidelity import output as fo
 from fidelity.config import ConfigError
-from fidelity.io_util import write_json_atomic
+from fidelity.io_util import atomic_write_json
 from fidelity.sinks import Chunk, Reductions, RunEnd, RunInfo, _Sink
 
 __all__ = ["RunFiles", "check_out_dir", "write_checkpoint", "drop_stale_parts", "remove_temp_outputs"]
@@ -55,7 +55,7 @@ def check_out_dir(out_dir: Path) -> None:
 def write_checkpoint(out: Path, fingerprint: str, state, next_chunk: int, status: str, istatus: int, message: str,
                      wall: float, version: int) -> None:
     """``DIR/checkpoint.json`` (atomic, fsynced): every float of the integrator state as ``float.hex``."""
-    write_json_atomic(out / "checkpoint.json", {
+    atomic_write_json(out / "checkpoint.json", {
         "checkpoint_version": version, "fingerprint": fingerprint, "next_chunk": next_chunk,
         "status": status, "integrator_status": istatus, "message": message, "wall_time_s": float(wall).hex(),
         "t_s": float(state.t).hex(), "state": fo.encode_integrator_state(state)})

@@ -152,6 +152,6 @@ def layout_topic_paths(layout: dict) -> list[str]:
 
 def write_foxglove_layout(path: str | os.PathLike, models: Sequence[str], plan=None) -> Path:
     """Write :func:`foxglove_layout` to ``path`` atomically (temporary name + rename)."""
-    from fidelity.io_util import write_text_atomic
+    from fidelity.io_util import atomic_write_text
 
-    return write_text_atomic(path, json.dumps(foxglove_layout(models, plan), indent=1, ensure_ascii=False))
+    return atomic_write_text(path, json.dumps(foxglove_layout(models, plan), indent=1, ensure_ascii=False))
