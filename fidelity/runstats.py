@@ -87,10 +87,10 @@ def _add_trapezoids(partials, n, t, P, t_prev, P_prev, has_prev):
     return n
 
 
-def tidal_power_series(table: Mapping[str, np.ndarray], tide_p=None) -> np.ndarray:
+def tidal_power_series(table: Mapping[str, np.ndarray]) -> np.ndarray:
     """Tidal power P [W] at every sample of ``table`` (output columns): the compiled column
     ``power_tides_W`` (the tides effect's kernel, evaluated per sample by Model.diagnostics;
-    mutual_potential/effects). ``tide_p`` is not needed any more (kept for the callers' signature)."""
+    mutual_potential/effects)."""
     return _f64(table[TIDAL_POWER_COLUMN])
 
 
@@ -100,12 +100,12 @@ class RunStats:
     Parameters
     ----------
     reduced_mass : m = M_A M_B / (M_A + M_B) [kg] for the error over the orbital angular momentum.
-    tide_p : the model's tide parameters (``model.tide_p``) when the tides are on, else None.
+    tides : whether the tides are on (then the tidal work is integrated from ``power_tides_W``).
     """
 
-    def __init__(self, reduced_mass: float | None = None, tide_p=None):
+    def __init__(self, reduced_mass: float | None = None, tides: bool = False):
         self.reduced_mass = reduced_mass
-        self.tide_p = tide_p
+        self.tides = bool(tides)
         self.n = 0
         self.n_drift = 0
         self.E_last = None
@@ -151,8 +151,8 @@ class RunStats:
         self.update_drift(table)
         self.last = {"t_s": float(t[-1]), "E": E[-1], "a_m": float(table["a_m"][-1]), "e": float(table["e"][-1]),
                      "separation_m": float(table["separation_m"][-1])}
-        if self.tide_p is not None:
-            P = tidal_power_series(table, self.tide_p)
+        if self.tides:
+            P = tidal_power_series(table)
             prev = self.P_last if self.P_last is not None else (0.0, 0.0)
             self._n_work = _add_trapezoids(self._work, self._n_work, _f64(t), P, prev[0], prev[1],
                                            self.P_last is not None)
@@ -192,7 +192,7 @@ class RunStats:
 
     def tidal_bookkeeping(self) -> dict | None:
         """Tidal work vs energy change (note §B.4), None without tides or with fewer than 2 samples."""
-        if self.tide_p is None or self.n < 2:
+        if not self.tides or self.n < 2:
             return None
         dE = float(self.last["E"] - self.E0)
         return {"tidal_work_J": self.work, "energy_change_J": dE, "residual_J": dE - self.work,

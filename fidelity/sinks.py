@@ -327,8 +327,8 @@ class Reductions:
         from fidelity.envelope import EnvelopeReducer
         from fidelity.runstats import RunStats
 
-        tide_p = model.tide_p if getattr(setup.system.tides, "enabled", False) else None
-        self.stats = RunStats(reduced_mass=setup.system.reduced_mass, tide_p=tide_p)
+        self.stats = RunStats(reduced_mass=setup.system.reduced_mass,
+                              tides=bool(getattr(setup.system.tides, "enabled", False)))
         self.window_s = setup.scenario.run.envelope_window_s
         self._env = EnvelopeReducer(self.window_s, 0.0, t_end_s=t_end_s if t_end_s > 0 else None)
         self._env_rows: list[dict] = []
