@@ -194,10 +194,24 @@ def iter_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
             return
 
 
-def run_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
-    """:func:`iter_chunks` as fidelity.sinks.Chunk objects (what :func:`fidelity.sinks.drive` feeds to sinks)."""
-    for i, n, res, tb in iter_chunks(setup, mdl, state, first_chunk):
-        yield Chunk(index=i, n_chunks=n, t=res.t, table=tb, status=res.status, message=res.message, state=res.state)
+def run_chunks(setup: Setup, mdl, state, first_chunk: int = 0, pipeline: bool | None = None):
+    """:func:`iter_chunks` as fidelity.sinks.Chunk objects (what :func:`fidelity.sinks.drive` feeds to sinks).
+
+    ``pipeline`` (default: on unless ``FIDELITY_PIPELINE=0``, fidelity.pipeline.enabled): integrate
+    the next chunks on a background thread while the sinks handle this one (fidelity.pipeline;
+    same chunks, bit for bit)."""
+    from fidelity import pipeline as _pl
+    from fidelity.output import columns_for
+
+    def chunks():
+        for i, n, res, tb in iter_chunks(setup, mdl, state, first_chunk):
+            yield Chunk(index=i, n_chunks=n, t=res.t, table=tb, status=res.status, message=res.message,
+                        state=res.state)
+
+    if not (_pl.enabled() if pipeline is None else pipeline):
+        return chunks()
+    depth = _pl.depth_for(setup.scenario.run.chunk_samples, len(columns_for(mdl)))
+    return _pl.prefetch(chunks(), depth)
 
 
 # --------------------------------------------------------------------------------------------

@@ -137,6 +137,7 @@ def drive(chunks: Iterable[Chunk], sinks: Sequence[RunSink], info: RunInfo, stat
                 s.write(ch)
             if ch.failed:
                 break
+        _close_iter(chunks)  # a background producer (fidelity.pipeline) stops before the sinks close
     except RunStopped as exc:
         status, message = "stopped", f"stopped by callback: {exc}" if str(exc) else "stopped by callback"
     except KeyboardInterrupt as exc:
@@ -151,9 +152,18 @@ def drive(chunks: Iterable[Chunk], sinks: Sequence[RunSink], info: RunInfo, stat
             s.close(end)
         except BaseException as exc:  # noqa: BLE001 - raised after every sink is closed
             first = first or exc
+    _close_iter(chunks)  # after a stop: the sinks are closed first (a second Ctrl-C here loses nothing)
     if first is not None:
         raise first
     return end
+
+
+def _close_iter(chunks) -> None:
+    """Close ``chunks`` if it is a generator (idempotent): a prefetching producer thread
+    (fidelity.pipeline) stops and is joined."""
+    close = getattr(chunks, "close", None)
+    if close is not None:
+        close()
 
 
 # --------------------------------------------------------------------------------------------

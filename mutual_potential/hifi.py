@@ -119,7 +119,7 @@ def hifi_gravity(y, args, F_N, MA_body, MB_body):
     return V
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hifi_potential(Y, args):
     """Mutual potential energy V_N [J] of every row of ``Y`` (n, 20) (note §D.6), with the kernel of
     the dynamics."""
@@ -133,7 +133,7 @@ def hifi_potential(Y, args):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hifi_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
     """kernels.dop853.dop853_chunk with rhs = hifi_rhs, guard = hifi_guard (same arguments)."""
@@ -142,13 +142,13 @@ def hifi_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                              Y_out, y_end, f_end, yold_end, F_end)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hifi_initial_step(args, t0, y0, f0, rtol, atol_v):
     """kernels.dop853.initial_step with rhs = hifi_rhs."""
     return _dop.initial_step(_self.hifi_rhs, args, t0, y0, f0, rtol, atol_v)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hifi_lgvi_chunk(args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end):
     """kernels.lgvi.lgvi_chunk with grav = hifi_gravity, guard = hifi_guard (same arguments)."""
     return _lg.lgvi_chunk(_self.hifi_gravity, _hk.hifi_guard, args, IA, IB, m, t, y, h, n_steps, max_steps,
@@ -190,7 +190,7 @@ def hifi_gravity_general(y, args, F_N, MA_body, MB_body):
     return V
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hifi_potential_general(Y, args):
     """:func:`hifi_potential` with the general merged table."""
     n = Y.shape[0]
@@ -206,7 +206,7 @@ def hifi_potential_general(Y, args):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hifi_chunk_general(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                        pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
     """:func:`hifi_chunk` with rhs = hifi_rhs_general."""
@@ -215,13 +215,13 @@ def hifi_chunk_general(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_m
                              Y_out, y_end, f_end, yold_end, F_end)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hifi_initial_step_general(args, t0, y0, f0, rtol, atol_v):
     """:func:`hifi_initial_step` with rhs = hifi_rhs_general."""
     return _dop.initial_step(_self.hifi_rhs_general, args, t0, y0, f0, rtol, atol_v)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hifi_lgvi_chunk_general(args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end):
     """:func:`hifi_lgvi_chunk` with grav = hifi_gravity_general."""
     return _lg.lgvi_chunk(_self.hifi_gravity_general, _hk.hifi_guard, args, IA, IB, m, t, y, h, n_steps,

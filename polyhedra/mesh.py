@@ -119,41 +119,54 @@ class SelfIntersectionError(MeshError):
 # self-intersection kernel
 # ----------------------------------------------------------------------------------------------
 
+# Written with scalar arithmetic on vertex indices only (no array temporaries, row views,
+# np.cross or np.argsort inside the compiled code): the same tests compile in a fraction of the
+# time, which a first run on a fresh install pays (issue 11). The per-face boxes, unit normals
+# and the sweep order are computed with numpy by :func:`find_self_intersection`.
+
 @numba.njit(cache=True)
-def _orient(a, b, c, d):
-    """det[b-a; c-a; d-a] (six times the signed volume of tetrahedron abcd)."""
-    bx = b[0] - a[0]
-    by = b[1] - a[1]
-    bz = b[2] - a[2]
-    cx = c[0] - a[0]
-    cy = c[1] - a[1]
-    cz = c[2] - a[2]
-    dx = d[0] - a[0]
-    dy = d[1] - a[1]
-    dz = d[2] - a[2]
+def _orient(V, a, b, c, d):
+    """det[b-a; c-a; d-a] of vertices a, b, c, d (indices into V): six times the signed volume of
+    tetrahedron abcd [m^3]."""
+    bx = V[b, 0] - V[a, 0]
+    by = V[b, 1] - V[a, 1]
+    bz = V[b, 2] - V[a, 2]
+    cx = V[c, 0] - V[a, 0]
+    cy = V[c, 1] - V[a, 1]
+    cz = V[c, 2] - V[a, 2]
+    dx = V[d, 0] - V[a, 0]
+    dy = V[d, 1] - V[a, 1]
+    dz = V[d, 2] - V[a, 2]
     return bx * (cy * dz - cz * dy) - by * (cx * dz - cz * dx) + bz * (cx * dy - cy * dx)
 
 
 @numba.njit(cache=True)
-def _segment_hits_triangle(p, q, a, b, c, ltol):
-    """Segment pq meets the closed triangle abc (contact counts; segment lying in the plane excluded).
+def _segment_hits_triangle(V, p, q, a, b, c, ltol):
+    """Segment pq meets the closed triangle abc (vertex indices; contact counts; a segment lying in
+    the plane is excluded).
 
     Signed distances of p, q from the plane of abc are compared with ``ltol`` [m]; the crossing point's
     barycentric coordinates (ratios of orientations, dimensionless) must all be >= -1e-12.
     """
-    nx = (b[1] - a[1]) * (c[2] - a[2]) - (b[2] - a[2]) * (c[1] - a[1])
-    ny = (b[2] - a[2]) * (c[0] - a[0]) - (b[0] - a[0]) * (c[2] - a[2])
-    nz = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    ux = V[b, 0] - V[a, 0]
+    uy = V[b, 1] - V[a, 1]
+    uz = V[b, 2] - V[a, 2]
+    wx = V[c, 0] - V[a, 0]
+    wy = V[c, 1] - V[a, 1]
+    wz = V[c, 2] - V[a, 2]
+    nx = uy * wz - uz * wy
+    ny = uz * wx - ux * wz
+    nz = ux * wy - uy * wx
     nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-    dp = _orient(a, b, c, p) / nn
-    dq = _orient(a, b, c, q) / nn
+    dp = _orient(V, a, b, c, p) / nn
+    dq = _orient(V, a, b, c, q) / nn
     if (dp > ltol and dq > ltol) or (dp < -ltol and dq < -ltol):
         return False  # both end points strictly on one side
     if abs(dp) <= ltol and abs(dq) <= ltol:
         return False  # segment in the plane: left to the coplanar test / the other triangle's edges
-    s1 = _orient(p, q, a, b)
-    s2 = _orient(p, q, b, c)
-    s3 = _orient(p, q, c, a)
+    s1 = _orient(V, p, q, a, b)
+    s2 = _orient(V, p, q, b, c)
+    s3 = _orient(V, p, q, c, a)
     S = s1 + s2 + s3
     if S == 0.0:
         return False
@@ -161,69 +174,53 @@ def _segment_hits_triangle(p, q, a, b, c, ltol):
 
 
 @numba.njit(cache=True)
-def _coplanar_overlap(t1, t2, normal, ltol):
-    """Positive-area overlap of two coplanar triangles (3x3 rows) by the 2-D separating-axis test."""
-    # project on the plane: drop the dominant normal component
-    ax = 0
-    if abs(normal[1]) > abs(normal[ax]):
-        ax = 1
-    if abs(normal[2]) > abs(normal[ax]):
-        ax = 2
-    u = (ax + 1) % 3
-    v = (ax + 2) % 3
-    P = np.empty((2, 3, 2))
+def _separated_2d(V, F, s, o, u, v, ltol):
+    """Some edge normal of triangle ``s`` (projected on axes u, v) separates it from triangle ``o``
+    (2-D separating-axis test; touching counts as separated)."""
     for k in range(3):
-        P[0, k, 0] = t1[k, u]
-        P[0, k, 1] = t1[k, v]
-        P[1, k, 0] = t2[k, u]
-        P[1, k, 1] = t2[k, v]
-    for s in range(2):
-        for k in range(3):
-            ex = P[s, (k + 1) % 3, 0] - P[s, k, 0]
-            ey = P[s, (k + 1) % 3, 1] - P[s, k, 1]
-            nrm = math.sqrt(ex * ex + ey * ey)
-            if nrm == 0.0:
-                continue
-            nx = -ey / nrm
-            ny = ex / nrm
-            lo1 = 1e300
-            hi1 = -1e300
-            lo2 = 1e300
-            hi2 = -1e300
-            for j in range(3):
-                d1 = P[0, j, 0] * nx + P[0, j, 1] * ny
-                d2 = P[1, j, 0] * nx + P[1, j, 1] * ny
-                lo1 = min(lo1, d1)
-                hi1 = max(hi1, d1)
-                lo2 = min(lo2, d2)
-                hi2 = max(hi2, d2)
-            # separated (or only touching) along this axis
-            if hi1 <= lo2 + ltol or hi2 <= lo1 + ltol:
-                return False
-    return True
+        k1 = (k + 1) % 3
+        ex = V[F[s, k1], u] - V[F[s, k], u]
+        ey = V[F[s, k1], v] - V[F[s, k], v]
+        nrm = math.sqrt(ex * ex + ey * ey)
+        if nrm == 0.0:
+            continue
+        nx = -ey / nrm
+        ny = ex / nrm
+        lo1 = 1e300
+        hi1 = -1e300
+        lo2 = 1e300
+        hi2 = -1e300
+        for j in range(3):
+            d1 = V[F[s, j], u] * nx + V[F[s, j], v] * ny
+            d2 = V[F[o, j], u] * nx + V[F[o, j], v] * ny
+            lo1 = min(lo1, d1)
+            hi1 = max(hi1, d1)
+            lo2 = min(lo2, d2)
+            hi2 = max(hi2, d2)
+        if hi1 <= lo2 + ltol or hi2 <= lo1 + ltol:
+            return True
+    return False
 
 
 @numba.njit(cache=True)
-def _find_self_intersection(V, F, ltol):
-    """First intersecting face pair (i, j) or (-1, -1); sweep-and-prune on x."""
+def _coplanar_overlap(V, F, i, j, N, ltol):
+    """Positive-area overlap of the coplanar faces i and j by the 2-D separating-axis test, in the
+    plane that drops the dominant component of face i's unit normal N[i]."""
+    ax = 0
+    if abs(N[i, 1]) > abs(N[i, ax]):
+        ax = 1
+    if abs(N[i, 2]) > abs(N[i, ax]):
+        ax = 2
+    u = (ax + 1) % 3
+    v = (ax + 2) % 3
+    return not (_separated_2d(V, F, i, j, u, v, ltol) or _separated_2d(V, F, j, i, u, v, ltol))
+
+
+@numba.njit(cache=True)
+def _sweep_self_intersection(V, F, lo, hi, N, order, ltol):
+    """First intersecting face pair (i, j) or (-1, -1): sweep-and-prune on x over the faces in
+    ``order`` (sorted by lo[:, 0]); lo, hi (m, 3) face bounding boxes [m], N (m, 3) unit normals."""
     m = F.shape[0]
-    lo = np.empty((m, 3))
-    hi = np.empty((m, 3))
-    normals = np.empty((m, 3))
-    for f in range(m):
-        for d in range(3):
-            a = V[F[f, 0], d]
-            b = V[F[f, 1], d]
-            c = V[F[f, 2], d]
-            lo[f, d] = min(a, min(b, c))
-            hi[f, d] = max(a, max(b, c))
-        e1 = V[F[f, 1]] - V[F[f, 0]]
-        e2 = V[F[f, 2]] - V[F[f, 0]]
-        n = np.cross(e1, e2)
-        normals[f] = n / math.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2)
-    order = np.argsort(lo[:, 0])
-    t1 = np.empty((3, 3))
-    t2 = np.empty((3, 3))
     for ii in range(m):
         i = order[ii]
         for jj in range(ii + 1, m):
@@ -243,40 +240,57 @@ def _find_self_intersection(V, F, ltol):
                         nshared += 1
                         si = a
                         sj = b
-            for k in range(3):
-                t1[k] = V[F[i, k]]
-                t2[k] = V[F[j, k]]
             # coplanarity: all vertices of j within ltol of the plane of i, and vice versa
             cop = True
             for k in range(3):
                 di = 0.0
                 dj = 0.0
                 for d in range(3):
-                    di += normals[i, d] * (t2[k, d] - t1[0, d])
-                    dj += normals[j, d] * (t1[k, d] - t2[0, d])
+                    di += N[i, d] * (V[F[j, k], d] - V[F[i, 0], d])
+                    dj += N[j, d] * (V[F[i, k], d] - V[F[j, 0], d])
                 if abs(di) > ltol or abs(dj) > ltol:
                     cop = False
             if cop:
-                if _coplanar_overlap(t1, t2, normals[i], ltol):
+                if _coplanar_overlap(V, F, i, j, N, ltol):
                     return i, j
                 continue
             if nshared >= 2:
                 continue  # distinct planes through a common edge meet only on that edge
+            i0, i1, i2 = F[i, 0], F[i, 1], F[i, 2]
+            j0, j1, j2 = F[j, 0], F[j, 1], F[j, 2]
             if nshared == 1:
                 # only the edges opposite the shared vertex can cross the other triangle
-                if _segment_hits_triangle(t1[(si + 1) % 3], t1[(si + 2) % 3],
-                                          t2[0], t2[1], t2[2], ltol):
+                if _segment_hits_triangle(V, F[i, (si + 1) % 3], F[i, (si + 2) % 3], j0, j1, j2, ltol):
                     return i, j
-                if _segment_hits_triangle(t2[(sj + 1) % 3], t2[(sj + 2) % 3],
-                                          t1[0], t1[1], t1[2], ltol):
+                if _segment_hits_triangle(V, F[j, (sj + 1) % 3], F[j, (sj + 2) % 3], i0, i1, i2, ltol):
                     return i, j
                 continue
             for k in range(3):
-                if _segment_hits_triangle(t1[k], t1[(k + 1) % 3], t2[0], t2[1], t2[2], ltol):
+                if _segment_hits_triangle(V, F[i, k], F[i, (k + 1) % 3], j0, j1, j2, ltol):
                     return i, j
-                if _segment_hits_triangle(t2[k], t2[(k + 1) % 3], t1[0], t1[1], t1[2], ltol):
+                if _segment_hits_triangle(V, F[j, k], F[j, (k + 1) % 3], i0, i1, i2, ltol):
                     return i, j
     return -1, -1
+
+
+def find_self_intersection(V, F, ltol: float) -> tuple[int, int]:
+    """First pair of faces (i, j) of the triangle mesh (V (n, 3) vertices [m], F (m, 3) vertex
+    indices) that intersect or overlap, or (-1, -1); ``ltol`` [m] is the contact tolerance.
+
+    Broad phase: axis-aligned boxes swept along x (the faces in order of their lowest x, a stable
+    sort). Narrow phase (compiled): coplanar pairs by the 2-D separating-axis test, others by
+    segment-triangle crossings (pairs sharing an edge are skipped, pairs sharing one vertex test only
+    the opposite edges)."""
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    T = V[F]                                              # (m, 3 corners, 3)
+    lo = np.ascontiguousarray(T.min(axis=1))
+    hi = np.ascontiguousarray(T.max(axis=1))
+    n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    N = np.ascontiguousarray(n / np.sqrt(n[:, 0] ** 2 + n[:, 1] ** 2 + n[:, 2] ** 2)[:, None])
+    order = np.argsort(lo[:, 0], kind="stable").astype(np.int64)
+    i, j = _sweep_self_intersection(V, F, lo, hi, N, order, float(ltol))
+    return int(i), int(j)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -390,7 +404,7 @@ def validate(vertices, faces, *, check_intersections: bool = True) -> float:
             f"(reverse the vertex order of every face)")
     # 7. self-intersection
     if check_intersections:
-        i, j = _find_self_intersection(V, F, INTERSECT_RTOL * L)
+        i, j = find_self_intersection(V, F, INTERSECT_RTOL * L)
         if i >= 0:
             raise SelfIntersectionError(
                 f"faces {int(i)} {F[i].tolist()} and {int(j)} {F[j].tolist()} intersect or overlap")

@@ -44,7 +44,7 @@ def power_rows(chain, sizes):
     if key not in _BOUND:
         inner = _ec.make_power_rows(chain, sizes)
 
-        @njit
+        @njit(nogil=True)
         def rows(ep, Y, IB, m):
             return inner(ep, Y, IB, m)
         _BOUND[key] = rows

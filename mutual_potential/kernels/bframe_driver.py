@@ -7,7 +7,7 @@ from . import dop853 as _dop
 from . import simple_bframe as _sb
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bframe_chunk_plain(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                        pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
     """kernels.dop853.dop853_chunk with rhs = bframe_rhs, guard = bframe_guard (no events)."""
@@ -16,7 +16,7 @@ def bframe_chunk_plain(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_m
                              Y_out, y_end, f_end, yold_end, F_end)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bframe_chunk_events(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                         pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
     """kernels.dop853.dop853_chunk_events with rhs = bframe_rhs, guard = bframe_guard and event =
@@ -38,7 +38,7 @@ def bframe_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bframe_initial_step(args, t0, y0, f0, rtol, atol_v):
     """kernels.dop853.initial_step with rhs = bframe_rhs."""
     return _dop.initial_step(_sb.bframe_rhs, args, t0, y0, f0, rtol, atol_v)

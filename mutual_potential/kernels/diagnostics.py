@@ -48,7 +48,7 @@ def _acos_clamped(c):
     return math.acos(c)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def diagnostics_kernel(Y, Vpot, G, MA, MB, IA, IB, sync_sign, out):
     """Fill out (n, N_DIAG) with the DIAG_COLUMNS of every sample (see module docstring)."""
     n = Y.shape[0]
@@ -137,7 +137,7 @@ def diagnostics_kernel(Y, Vpot, G, MA, MB, IA, IB, sync_sign, out):
         out[k, 39] = wbz
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def total_energy(Y, Vpot, MA, MB, IA, IB):
     """Total mechanical energy [J] of each sample: 1/2 m V^2 + V + 1/2 wA.IA wA + 1/2 wB.IB wB."""
     n = Y.shape[0]

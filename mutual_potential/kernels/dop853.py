@@ -83,7 +83,7 @@ def rms_norm(x):
     return math.sqrt(s / x.size)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def initial_step(rhs, args, t0, y0, f0, rtol, atol_v):
     """Starting step [s] by Hairer's algorithm (as scipy's select_initial_step, order 7).
 
@@ -201,7 +201,7 @@ def hermite(s, h, y0, f0, y1, f1, out):
         out[i] = h00 * y0[i] + h10 * f0[i] + h01 * y1[i] + h11 * f1[i]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                  pend_t_old, pend_h, pend_y_old, pend_F,
                  Y_out, y_end, f_end, yold_end, F_end):
@@ -213,7 +213,7 @@ def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_step
                                Y_out, y_end, f_end, yold_end, F_end)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_samples, rtol, atol_v,
                         max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
                         Y_out, y_end, f_end, yold_end, F_end):

@@ -118,7 +118,7 @@ builtin_sum = make_effects_sum(BUILTIN_KERNELS, BUILTIN_SIZES)
 _builtin_rows = make_power_rows(BUILTIN_KERNELS, BUILTIN_SIZES)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def builtin_power_rows(ep, Y, IB, m):
     """Power [W] of the built-in effects at every sample, (n, len(BUILTIN_KERNELS)) (cached)."""
     return _builtin_rows(ep, Y, IB, m)

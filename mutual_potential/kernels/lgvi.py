@@ -122,7 +122,7 @@ def _rotate_body(h, q, w, Mn, I, qnew, g):
     return qF, it >= 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def lgvi_chunk(grav, guard, args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out, y_end):
     """Advance the state ``y`` (20,) at time ``t`` [s] with fixed step ``h`` [s].
 

@@ -91,7 +91,7 @@ def to_bframe(y, z):
     z[12], z[13], z[14], z[15] = y[13], y[14], y[15], y[16]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def from_bframe(Z, qa, Y):
     """Secondary-frame states Z (k, 16) -> common states Y (k, 20); qa (4,): the constant QA."""
     na = 1.0 / math.sqrt(qa[0] * qa[0] + qa[1] * qa[1] + qa[2] * qa[2] + qa[3] * qa[3])

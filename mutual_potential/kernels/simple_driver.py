@@ -13,7 +13,7 @@ from . import dop853 as _dop
 from . import simple_rhs as _sr
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def simple_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                  pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
     """kernels.dop853.dop853_chunk with rhs = simple_rhs, guard = simple_guard (same arguments)."""
@@ -22,7 +22,7 @@ def simple_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                         Y_out, y_end, f_end, yold_end, F_end)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def simple_initial_step(args, t0, y0, f0, rtol, atol_v):
     """kernels.dop853.initial_step with rhs = simple_rhs."""
     return _dop.initial_step(_sr.simple_rhs, args, t0, y0, f0, rtol, atol_v)

@@ -86,7 +86,7 @@ def simple_guard(t, y, args):
     return separation_guard_s(y, args[0][SP_RCOLL], GUARD_COLLISION)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def simple_potential(Y, args):
     """Mutual potential energy V [J] for every row of Y (n, 20) (MacCullagh, note §A.3)."""
     sp = args[0]
