@@ -249,6 +249,12 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
                           f"got {initial_from!r}")
     # one set-up per model for the whole comparison (initial state, energies, reference check, runs)
     built = build_setups(scenario, models + ((initial_from,) if initial_from != "each" else ()), model_options)
+    # on a cold numba cache the later models' kernels compile in a second process while the first
+    # model runs (fidelity.warmup; skipped when they are cached)
+    from fidelity import warmup
+
+    warm = {m: warmup.start(built[m], scenario, m, model_options) for m in dict.fromkeys(models[1:])
+            if m != models[0]}
     ref_check = None
     if reference is not None:  # conventions checked on the reference's own states before any work
         from fidelity.reference import consistency
@@ -307,6 +313,8 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
                 sinks = [_DiffSink(results[labels[0]].table, rec)] if i == 1 and rec is not None else []
                 cb = (lambda info, lab=lab: chunk_hook(lab, info)) if chunk_hook is not None else None
                 prog = progress_factory(lab) if progress_factory is not None else None
+                if model in warm:
+                    warm.pop(model).wait()   # its kernels are then loaded from the cache
                 try:
                     res = run_scenario(scenario, model, out_dir=(out / lab) if write_parquet else None,
                                        progress=prog, callback=cb, model_options=model_options,
@@ -325,6 +333,9 @@ def run_compare(scenario: Scenario, out_dir: str | os.PathLike, *, models: Seque
             status, interrupted = "interrupted", exc
             if multi is not None:
                 multi.close(f"interrupted: {type(exc).__name__}")  # run_end records the interruption
+        finally:
+            for w in warm.values():   # a model that was not reached: its warm-up child is not needed
+                w.kill()
     record_time = rec.seconds if rec is not None else 0.0
 
     wall = time.monotonic() - t_wall0

@@ -186,21 +186,29 @@ _CACHE: dict = {}
 
 
 def _cached_setup(point: Mapping):
-    """(Setup, Model) of a member's scenario and model, built once per worker process and reused
-    by every member it runs (density, bodies, integrals, expansion tables)."""
+    """(Setup, Model) of a member's scenario and model, built once per worker (process or thread)
+    and reused by every member it runs (density, bodies, integrals, expansion tables).
+
+    One per *thread*: a model's argument tuple holds scratch arrays that its compiled kernels write
+    (mutual_potential/hifi.py), and those kernels release the GIL (fidelity/pipeline.py), so two
+    threads integrating one Model at once would corrupt each other's scratch (measured: step-size
+    collapses of members run on a thread pool before this was per thread)."""
     import json
+    import threading
 
     from fidelity.config import parse_scenario
     from fidelity.setup import build_setup
 
+    tid = threading.get_ident()
     key = (json.dumps(point["scenario"], sort_keys=True), point["model"],
            json.dumps(point.get("model_options") or {}, sort_keys=True))
-    if key not in _CACHE:
+    mine = _CACHE.setdefault(tid, {})
+    if key not in mine:
         sc = parse_scenario(point["scenario"], source=point.get("source", "<ensemble>"),
                             base_dir=point.get("base_dir", "."))
-        _CACHE.clear()  # one (scenario, model) at a time is all an ensemble needs
-        _CACHE[key] = build_setup(sc, point["model"], model_options=point.get("model_options") or None)
-    return _CACHE[key]
+        mine.clear()  # one (scenario, model) at a time per worker is all an ensemble needs
+        mine[key] = build_setup(sc, point["model"], model_options=point.get("model_options") or None)
+    return mine[key]
 
 
 def ensemble_member(point: dict) -> dict:

@@ -28,7 +28,9 @@ expansion's convergence limit, which also covers contact/collision), status 2 on
 
 The argument tuple holds preallocated scratch arrays (the fused kernel's ``ws``: ``C``, ``R_A``,
 gravity outputs and workspace; for the general kernel ``C``, ``R_A``, ``T_B'``, outputs, workspace),
-so one Model must not be evaluated from several threads at once.
+so one Model must not be evaluated from several threads at once: the compiled drivers release the
+GIL (``nogil=True``, fidelity/pipeline.py), so nothing serialises such calls; build one Model per
+thread (comparisons/ensemble.py does).
 """
 from __future__ import annotations
 

@@ -58,6 +58,23 @@ ST_MAX_STEPS = 3
 _EPS = np.finfo(np.float64).eps
 
 
+@njit(cache=True, inline="always")
+def _copy(dst, src):
+    """dst[:] = src for 1-D arrays of equal length, as a plain loop: numba's slice assignment
+    compiles a broadcasting check with a formatted error message (several seconds of compile time on
+    a cold cache, issue 11), which an explicit loop does not need."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+
+
+@njit(cache=True, inline="always")
+def _copy_rows(dst, src):
+    """dst[:, :] = src for 2-D arrays of equal shape (see :func:`_copy`)."""
+    for i in range(dst.shape[0]):
+        for j in range(dst.shape[1]):
+            dst[i, j] = src[i, j]
+
+
 @njit(cache=True)
 def dense_eval(t_old, h, y_old, F, t, out):
     """Evaluate the DOP853 interpolant of the step (t_old, t_old + h] at t into out (n,)."""
@@ -261,8 +278,8 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
     y_min = np.empty(n)
     yc = y.copy()
     fc = f.copy()
-    F_end[:, :] = pend_F
-    yold_end[:] = pend_y_old
+    _copy_rows(F_end, pend_F)
+    _copy(yold_end, pend_y_old)
     t_old_last = pend_t_old
     h_last = pend_h
     isamp = 0
@@ -271,12 +288,12 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
         ts = t_samples[isamp]
         if pend_h > 0.0 and ts <= t:
             if ts == t:
-                Y_out[isamp, :] = yc
+                _copy(Y_out[isamp], yc)
             else:
                 dense_eval(pend_t_old, pend_h, pend_y_old, pend_F, ts, Y_out[isamp])
             isamp += 1
         elif ts == t:
-            Y_out[isamp, :] = yc
+            _copy(Y_out[isamp], yc)
             isamp += 1
         else:
             break
@@ -302,7 +319,7 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
                 break
             attempts += 1
             # stages 1..11
-            K[0, :] = fc
+            _copy(K[0], fc)
             for s in range(1, N_STAGES):
                 _stage_arg(s, h, yc, K, work)
                 rhs(t + C[s] * h, work, args, K[s])
@@ -314,7 +331,7 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
                 for i in range(n):
                     y_new[i] += c * K[j, i]
             rhs(t + h, y_new, args, f_new)
-            K[N_STAGES, :] = f_new
+            _copy(K[N_STAGES], f_new)
             nfev += N_STAGES
             if event is not None:
                 if use_events and not cut:
@@ -400,12 +417,12 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
             if not dense_done:
                 _dense_coeffs(rhs, args, t_old, h_used, yc, y_new, f_new, K, work, F_end)
                 nfev += N_STAGES_EXT - N_STAGES - 1
-            yold_end[:] = yc
+            _copy(yold_end, yc)
             t_old_last = t_old
             h_last = h_used
             while isamp < ns and t_samples[isamp] <= t_new and t_samples[isamp] < t_stop:
                 if t_samples[isamp] == t_new:
-                    Y_out[isamp, :] = y_new
+                    _copy(Y_out[isamp], y_new)
                 else:
                     dense_eval(t_old, h_used, yc, F_end, t_samples[isamp], Y_out[isamp])
                 # every sample must be a valid state (outside contact, finite), whatever the step
@@ -418,13 +435,13 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
                 isamp += 1
         else:
             h_last = 0.0
-        yc[:] = y_new
-        fc[:] = f_new
+        _copy(yc, y_new)
+        _copy(fc, f_new)
         t = t_new
         h = h_next
         if code != 0:
             status = code
             break
-    y_end[:] = yc
-    f_end[:] = fc
+    _copy(y_end, yc)
+    _copy(f_end, fc)
     return status, isamp, t, h, nfev, naccept, nreject, t_old_last, h_last

@@ -42,6 +42,7 @@ import numpy as np
 from numba import njit
 
 from .dop853 import _EPS, ST_DONE, ST_MAX_STEPS, ST_NONFINITE  # one set of integrator status codes
+from .dop853 import _copy
 from .frames import dcm_from_quat_s, mtv_s, quat_mult
 
 ST_NO_CONVERGENCE = 4   # LGVI only: the Cayley iteration did not converge
@@ -163,7 +164,7 @@ def lgvi_chunk(grav, guard, args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out,
     hm = 0.5 * h / m
     while isamp < ns:
         while isamp < ns and n_steps[isamp] == k:
-            Y_out[isamp, :] = yc
+            _copy(Y_out[isamp], yc)
             isamp += 1
         if isamp >= ns:
             break
@@ -195,7 +196,7 @@ def lgvi_chunk(grav, guard, args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out,
         if code == ST_NONFINITE:
             status = ST_NONFINITE
             break
-        yc[:] = yn
+        _copy(yc, yn)
         for i in range(3):
             F0[i] = F1[i]
             MA0[i] = MA1[i]
@@ -203,8 +204,8 @@ def lgvi_chunk(grav, guard, args, IA, IB, m, t, y, h, n_steps, max_steps, Y_out,
         if code != 0:
             status = code
             while isamp < ns and n_steps[isamp] == k:
-                Y_out[isamp, :] = yc
+                _copy(Y_out[isamp], yc)
                 isamp += 1
             break
-    y_end[:] = yc
+    _copy(y_end, yc)
     return status, isamp, k
