@@ -72,7 +72,11 @@ def _build_simple(system: SystemSpec, **options) -> Model:
     sp[SP_IB:SP_IB + 3] = B.inertia
     sp[SP_RCOLL] = A.radius_eq + B.max_extent
     es = effect_set(system)
-    args = (sp, es.params)
+    # the parameters as tuples of floats, not arrays: an array taken from the argument tuple costs
+    # an atomic reference-count increment and decrement in every call of the compiled right-hand
+    # side (16 per call, measured in its machine code); a tuple of floats has no reference count.
+    # Same values, same arithmetic: bit-identical results, ~35 % less time per call (issue 11).
+    args = (tuple(float(v) for v in sp), tuple(float(v) for v in es.params))
     internal = None
     if form == "secondary-frame":
         if not (A.inertia[0] == A.inertia[1] == A.inertia[2]):

@@ -20,7 +20,8 @@ Integrated in the inertial form of DESIGN.md (state layout: mutual_potential/sta
   the sampled ``qA`` of this model is constant; the primary's spin is in ``wA``.
 * ``q' = 1/2 q (x) (0, w)`` for both; quaternions are normalised before use.
 
-``args = (sys_p, effect_p)``: two float64 arrays. ``sys_p`` layout: indices ``SP_*`` below;
+``args = (sys_p, effect_p)``: two tuples of floats (mutual_potential/simple.py builds them; arrays work too, at the
+cost of reference counting in every call). ``sys_p`` layout: indices ``SP_*`` below;
 ``effect_p``: the packed parameters of every registered effect (kernels/effect_chain.py).
 """
 import math
