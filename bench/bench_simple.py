@@ -7,7 +7,7 @@ Prints, for the nominal Didymos "stable" system (1.2/1.1, rho 2200, beta = 3 kic
 one run:
 1. the dissipative run (tides on both bodies with Q/k = 1e5 / 2.5e4, NPA on, sharma-relaxation) in
    the old inertial 20-state form (kernels/simple_rhs.py), the new secondary-frame form
-   (kernels/simple_bframe.py; the default) and the new form with tidal band events: median wall time
+   (kernels/simple_bframe.py; option ``formulation``) and the new form with tidal band events: median wall time
    of --repeats runs (excluding the first-call compile/cache load; min-max in brackets), steps,
    rejected steps, nfev, ns per rhs evaluation, and the ratio to the old form; plus the largest
    difference of E_free(t) and a(t) between the forms (the same model: bound stated below);
@@ -144,7 +144,7 @@ def main():
     # tidal-band statistics over 1 yr (new form)
     for label, sys_ in (("tides off", system(False, False)), ("tides on (J&S band)", system(True, False)),
                         ("tides on (band none)", system(True, False, band="none"))):
-        mm = models.build_model("simple", sys_)
+        mm = models.build_model("simple", sys_, formulation="secondary-frame")   # events need this form
         for ev in (False, True):
             _, _, s1, w1 = run(mm, kicked_state(sys_), 1.0, cad, a.rtol, a.atol, events=ev)
             print(f"[1 yr] {label:22s} events {'on ' if ev else 'off'} steps {s1.naccept:6d} "
