@@ -124,19 +124,19 @@ class SelfIntersectionError(MeshError):
 # time, which a first run on a fresh install pays (issue 11). The per-face boxes, unit normals
 # and the sweep order are computed with numpy by :func:`find_self_intersection`.
 
+@numba.njit(cache=True, inline="always")
+def _sub(V, b, a):
+    """Components of vertex b minus vertex a (indices into V) [m]."""
+    return V[b, 0] - V[a, 0], V[b, 1] - V[a, 1], V[b, 2] - V[a, 2]
+
+
 @numba.njit(cache=True)
 def _orient(V, a, b, c, d):
     """det[b-a; c-a; d-a] of vertices a, b, c, d (indices into V): six times the signed volume of
     tetrahedron abcd [m^3]."""
-    bx = V[b, 0] - V[a, 0]
-    by = V[b, 1] - V[a, 1]
-    bz = V[b, 2] - V[a, 2]
-    cx = V[c, 0] - V[a, 0]
-    cy = V[c, 1] - V[a, 1]
-    cz = V[c, 2] - V[a, 2]
-    dx = V[d, 0] - V[a, 0]
-    dy = V[d, 1] - V[a, 1]
-    dz = V[d, 2] - V[a, 2]
+    bx, by, bz = _sub(V, b, a)
+    cx, cy, cz = _sub(V, c, a)
+    dx, dy, dz = _sub(V, d, a)
     return bx * (cy * dz - cz * dy) - by * (cx * dz - cz * dx) + bz * (cx * dy - cy * dx)
 
 
@@ -148,12 +148,8 @@ def _segment_hits_triangle(V, p, q, a, b, c, ltol):
     Signed distances of p, q from the plane of abc are compared with ``ltol`` [m]; the crossing point's
     barycentric coordinates (ratios of orientations, dimensionless) must all be >= -1e-12.
     """
-    ux = V[b, 0] - V[a, 0]
-    uy = V[b, 1] - V[a, 1]
-    uz = V[b, 2] - V[a, 2]
-    wx = V[c, 0] - V[a, 0]
-    wy = V[c, 1] - V[a, 1]
-    wz = V[c, 2] - V[a, 2]
+    ux, uy, uz = _sub(V, b, a)
+    wx, wy, wz = _sub(V, c, a)
     nx = uy * wz - uz * wy
     ny = uz * wx - ux * wz
     nz = ux * wy - uy * wx
