@@ -22,6 +22,7 @@ what it needs itself; the child is killed when the caller stops (Ctrl-C, error).
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import subprocess
@@ -109,7 +110,9 @@ def start(setup_and_model, scenario, model: str, model_options: dict | None = No
         proc.stdin.close()
     except OSError:
         return Warmup(None, model)
-    return Warmup(proc, model)
+    w = Warmup(proc, model)
+    atexit.register(w.kill)   # never outlives the caller, whatever path it leaves by
+    return w
 
 
 def _child(payload: dict[str, Any]) -> None:
