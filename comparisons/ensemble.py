@@ -84,6 +84,7 @@ The statistics and the divergence measures are in :mod:`comparisons.ensemble_sta
 from __future__ import annotations
 
 import math
+import threading
 import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -182,7 +183,7 @@ def kept_indices(n: int, keep: int = KEEP) -> np.ndarray:
     return np.unique(np.concatenate([[0], g, u]))
 
 
-_CACHE: dict = {}
+_LOCAL = threading.local()   # per worker thread: .setup = (key, (Setup, Model))
 
 
 def _cached_setup(point: Mapping):
@@ -194,21 +195,18 @@ def _cached_setup(point: Mapping):
     threads integrating one Model at once would corrupt each other's scratch (measured: step-size
     collapses of members run on a thread pool before this was per thread)."""
     import json
-    import threading
 
     from fidelity.config import parse_scenario
     from fidelity.setup import build_setup
 
-    tid = threading.get_ident()
     key = (json.dumps(point["scenario"], sort_keys=True), point["model"],
            json.dumps(point.get("model_options") or {}, sort_keys=True))
-    mine = _CACHE.setdefault(tid, {})
-    if key not in mine:
+    held = getattr(_LOCAL, "setup", None)
+    if held is None or held[0] != key:   # one (scenario, model) at a time per worker is all an ensemble needs
         sc = parse_scenario(point["scenario"], source=point.get("source", "<ensemble>"),
                             base_dir=point.get("base_dir", "."))
-        mine.clear()  # one (scenario, model) at a time per worker is all an ensemble needs
-        mine[key] = build_setup(sc, point["model"], model_options=point.get("model_options") or None)
-    return mine[key]
+        _LOCAL.setup = held = (key, build_setup(sc, point["model"], model_options=point.get("model_options") or None))
+    return held[1]
 
 
 def ensemble_member(point: dict) -> dict:

@@ -46,6 +46,15 @@ def _umask() -> int:
     return m
 
 
+def env_switch(name: str, default: bool = True) -> bool:
+    """An on/off switch read from the environment variable ``name``: off for 0/false/no/off, on for
+    any other value, ``default`` when unset (FIDELITY_PIPELINE, FIDELITY_WARMUP)."""
+    raw = os.environ.get(name)
+    if raw is None:
+        return default
+    return raw.strip().lower() not in ("0", "false", "no", "off")
+
+
 def temporary_sibling(path: str | os.PathLike) -> Path:
     """A fresh, empty temporary file ``.<name>.<random>.tmp`` next to ``path``, with the permissions a
     plain ``open`` would give (0666 & ~umask: group-readable on a shared cluster with umask 002/022),

@@ -28,10 +28,11 @@ calling thread, as before; useful when profiling or when a run shares its core w
 
 from __future__ import annotations
 
-import os
 import queue
 import threading
 from typing import Iterable, Iterator, TypeVar
+
+from fidelity.io_util import env_switch
 
 __all__ = ["prefetch", "enabled", "depth_for", "QUEUE_BYTES"]
 
@@ -46,7 +47,7 @@ _PUT_POLL_S = 0.1   # how often a producer blocked on a full queue looks at the 
 
 def enabled() -> bool:
     """True unless the environment sets ``FIDELITY_PIPELINE`` to 0/false/no/off."""
-    return os.environ.get("FIDELITY_PIPELINE", "1").strip().lower() not in ("0", "false", "no", "off")
+    return env_switch("FIDELITY_PIPELINE")
 
 
 def depth_for(chunk_samples: int, n_columns: int) -> int:

@@ -137,7 +137,6 @@ def drive(chunks: Iterable[Chunk], sinks: Sequence[RunSink], info: RunInfo, stat
                 s.write(ch)
             if ch.failed:
                 break
-        _close_iter(chunks)  # a background producer (fidelity.pipeline) stops before the sinks close
     except RunStopped as exc:
         status, message = "stopped", f"stopped by callback: {exc}" if str(exc) else "stopped by callback"
     except KeyboardInterrupt as exc:
@@ -152,7 +151,9 @@ def drive(chunks: Iterable[Chunk], sinks: Sequence[RunSink], info: RunInfo, stat
             s.close(end)
         except BaseException as exc:  # noqa: BLE001 - raised after every sink is closed
             first = first or exc
-    _close_iter(chunks)  # after a stop: the sinks are closed first (a second Ctrl-C here loses nothing)
+    # a background producer (fidelity.pipeline) is stopped and joined after the sinks are closed, so a
+    # second Ctrl-C here loses nothing (after a completed or failed run it has already finished)
+    _close_iter(chunks)
     if first is not None:
         raise first
     return end

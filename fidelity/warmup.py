@@ -29,6 +29,8 @@ import subprocess
 import sys
 from typing import Any
 
+from fidelity.io_util import env_switch
+
 __all__ = ["Warmup", "start", "enabled", "is_cached"]
 
 WAIT_TIMEOUT_S = 300.0   # longest wait for a child before the run compiles on its own [s]
@@ -37,7 +39,7 @@ WAIT_TIMEOUT_S = 300.0   # longest wait for a child before the run compiles on i
 def enabled() -> bool:
     """True unless the environment sets ``FIDELITY_WARMUP`` to 0/false/no/off, or numba's JIT is
     disabled (``NUMBA_DISABLE_JIT``)."""
-    if os.environ.get("FIDELITY_WARMUP", "1").strip().lower() in ("0", "false", "no", "off"):
+    if not env_switch("FIDELITY_WARMUP"):
         return False
     try:
         from numba.core import config
@@ -63,10 +65,10 @@ def is_cached(dispatcher) -> bool | None:
 
 
 class Warmup:
-    """A running warm-up child (:func:`start`); ``None``-like when nothing was started."""
+    """A warm-up child started by :func:`start` (``proc`` None when none was started)."""
 
-    def __init__(self, proc: subprocess.Popen | None, model: str):
-        self.proc, self.model = proc, model
+    def __init__(self, proc: subprocess.Popen | None = None):
+        self.proc = proc
 
     @property
     def started(self) -> bool:
@@ -95,13 +97,11 @@ def start(setup_and_model, scenario, model: str, model_options: dict | None = No
     gain nothing; ``setup_and_model``: the caller's (Setup, Model) of that model, whose chunk driver
     is looked up in the cache."""
     if not enabled():
-        return Warmup(None, model)
+        return Warmup()
     drv = getattr(setup_and_model[1], "chunk_driver", None)
     if drv is None or is_cached(drv) is not False:
-        return Warmup(None, model)   # warm, or not a cached dispatcher: nothing to gain
-    payload = json.dumps({"scenario": scenario.to_dict(), "source": scenario.source,
-                          "base_dir": scenario.base_dir, "model": model, "options": model_options or {}},
-                         default=repr)
+        return Warmup()   # warm, or not a cached dispatcher: nothing to gain
+    payload = payload_for(scenario, model, model_options)
     env = dict(os.environ, FIDELITY_PIPELINE="0", FIDELITY_WARMUP="0")
     try:
         proc = subprocess.Popen([sys.executable, "-m", "fidelity.warmup"], stdin=subprocess.PIPE,
@@ -109,23 +109,32 @@ def start(setup_and_model, scenario, model: str, model_options: dict | None = No
         proc.stdin.write(payload.encode())
         proc.stdin.close()
     except OSError:
-        return Warmup(None, model)
-    w = Warmup(proc, model)
+        return Warmup()
+    w = Warmup(proc)
     atexit.register(w.kill)   # never outlives the caller, whatever path it leaves by
     return w
 
 
-def _child(payload: dict[str, Any]) -> None:
-    """The child's work: the scenario shortened to a few samples, run in memory."""
-    from fidelity.config import parse_scenario
-    from fidelity.run import run_scenario
+def payload_for(scenario, model: str, model_options: dict | None = None) -> str:
+    """What the child reads on stdin (JSON): the scenario, its source and base directory, the model
+    and its options."""
+    return json.dumps({"scenario": scenario.to_dict(), "source": scenario.source, "base_dir": scenario.base_dir,
+                       "model": model, "options": model_options or {}}, default=repr)
 
-    sc = parse_scenario(payload["scenario"], source=payload.get("source", "<warmup>"),
-                        base_dir=payload.get("base_dir", "."))
-    cadence = sc.run.output_cadence_s
-    sc = sc.with_overrides({"run.days": 3.0 * cadence / 86400.0})
-    run_scenario(sc, payload["model"], model_options=payload.get("options") or None)
+
+def child_run(payload: str):
+    """(scenario, model, options) the child runs for ``payload``: the caller's scenario shortened to
+    three output samples (run in memory; same types, so the same compiled kernels)."""
+    from fidelity.config import parse_scenario
+
+    d: dict[str, Any] = json.loads(payload)
+    sc = parse_scenario(d["scenario"], source=d.get("source", "<warmup>"), base_dir=d.get("base_dir", "."))
+    short = sc.with_overrides({"run.days": 3.0 * sc.run.output_cadence_s / 86400.0})
+    return short, d["model"], d.get("options") or None
 
 
 if __name__ == "__main__":
-    _child(json.loads(sys.stdin.read()))
+    from fidelity.run import run_scenario
+
+    _sc, _model, _opts = child_run(sys.stdin.read())
+    run_scenario(_sc, _model, model_options=_opts)

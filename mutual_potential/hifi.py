@@ -49,7 +49,7 @@ from .kernels import mutual_fused as _mf
 from .effects import effect_set
 from .effects.chain import bind_rhs
 from .kernels import effect_chain as _ec
-from .models import Model, ModelInfo, SpecError, SystemSpec, _check_sync, register_model
+from .models import Model, ModelInfo, SpecError, SystemSpec, _check_sync, register_model, scalar_args
 
 # The compiled drivers below pass hifi_rhs / hifi_gravity to the generic kernels as first-class
 # function values. Referenced as plain globals of this module they count as "dynamic globals" and
@@ -282,14 +282,13 @@ def _build_hifi(system: SystemSpec, **options) -> Model:
     sp[_hk.HP_IB:_hk.HP_IB + 3] = B.inertia
     sp[_hk.HP_RLIM] = A.max_extent + B.max_extent
     es = effect_set(system)
-    # scalars as tuples of floats (no reference counting in the compiled calls; kernels/simple_rhs.py)
-    ep = tuple(float(v) for v in es.params)
+    sp, ep = scalar_args(sp), scalar_args(es.params)   # tuples of floats (models.scalar_args: why)
     used = dict(used)
     used["order"] = N
     used["gravity_kernel"] = kernel
     if kernel == "fused":
         ft = _fu.build_fused_tables(mg.TA, mg.TB, N)   # cached per body pair
-        args = (tuple(float(v) for v in sp), ep, ft.fi, ft.ff, ft.new_workspace())
+        args = (sp, ep, ft.fi, ft.ff, ft.new_workspace())
         rhs, chunk, step = ((hifi_rhs, hifi_chunk, hifi_initial_step) if es.builtin
                             else (bind_rhs(hifi_rhs_with, es.chain, es.sizes), None, None))
         return Model(name="hifi", rhs=rhs, guard=_hk.hifi_guard, args=args, system=system,
@@ -297,7 +296,7 @@ def _build_hifi(system: SystemSpec, **options) -> Model:
                      options=used, chunk_driver=chunk, step_driver=step, lgvi_driver=hifi_lgvi_chunk)
     r0, r1, r2 = (np.array(a) for a in tables.rotation_args)
     n1 = N + 1
-    args = (tuple(float(v) for v in sp), ep, np.array(mg.TA), np.array(mg.TB), r0, r1, r2,
+    args = (sp, ep, np.array(mg.TA), np.array(mg.TB), r0, r1, r2,
             np.array(tables.coef), np.array(tables.packed),
             np.zeros((3, 3)), np.zeros(3), np.zeros((n1, n1, n1)), np.zeros(3), np.zeros(3),
             np.zeros(3), tables.new_workspace())

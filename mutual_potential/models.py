@@ -344,6 +344,17 @@ def build_model(name: str, system: SystemSpec, **options) -> Model:
     return m
 
 
+def scalar_args(values) -> tuple:
+    """``values`` (a 1-D array of parameters: a model's system parameters, an EffectSet's packed
+    effect parameters) as a tuple of Python floats, the form both models put in ``Model.args``.
+
+    Why not the array: an array taken out of the argument tuple costs an atomic reference-count
+    increment and decrement in every call of a compiled right-hand side (16 per call of the simple
+    model's, seen in its machine code); a tuple of floats has no reference count. Same values, same
+    arithmetic, so the runs are bit-identical (issue 11: secondary-frame RHS ~100 -> 63-76 ns)."""
+    return tuple(float(v) for v in values)
+
+
 def _check_sync(options: dict):
     opts = dict(options)
     sync = opts.pop("sync_x_axis", "to-primary")

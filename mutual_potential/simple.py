@@ -24,7 +24,8 @@ from .kernels.simple_rhs import (N_SYS_PARAMS, SP_IA, SP_IB, SP_MB, SP_MRED, SP_
 from .effects import effect_set
 from .effects.chain import bind_rhs, generic_drivers
 from .kernels.simple_rhs import simple_rhs_with
-from .models import InternalForm, Model, ModelInfo, SpecError, SystemSpec, _check_sync, _choice, register_model
+from .models import (InternalForm, Model, ModelInfo, SpecError, SystemSpec, _check_sync, _choice, register_model,
+                     scalar_args)
 from .state import N_STATE
 
 __all__ = ["SIMPLE_FORMULATIONS", "INFO"]
@@ -72,11 +73,7 @@ def _build_simple(system: SystemSpec, **options) -> Model:
     sp[SP_IB:SP_IB + 3] = B.inertia
     sp[SP_RCOLL] = A.radius_eq + B.max_extent
     es = effect_set(system)
-    # the parameters as tuples of floats, not arrays: an array taken from the argument tuple costs
-    # an atomic reference-count increment and decrement in every call of the compiled right-hand
-    # side (16 per call, measured in its machine code); a tuple of floats has no reference count.
-    # Same values, same arithmetic: bit-identical results, ~35 % less time per call (issue 11).
-    args = (tuple(float(v) for v in sp), tuple(float(v) for v in es.params))
+    args = (scalar_args(sp), scalar_args(es.params))   # tuples of floats (models.scalar_args: why)
     internal = None
     if form == "secondary-frame":
         if not (A.inertia[0] == A.inertia[1] == A.inertia[2]):

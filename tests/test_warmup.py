@@ -2,7 +2,6 @@
 switches."""
 
 import importlib
-import json
 import os
 import subprocess
 import sys
@@ -44,24 +43,24 @@ def test_start_does_nothing_when_switched_off_or_warm(monkeypatch):
     assert not w.started and w.wait() is False       # warm cache: no child
 
 
-def test_child_payload_round_trips_the_scenario(monkeypatch):
-    """What the child rebuilds is the caller's scenario (same fingerprint before shortening)."""
-    from fidelity.config import parse_scenario
-
-    sc = load_scenario("didymos-post-dart").with_overrides({"dissipation.qk_secondary": 3.0e4})
-    payload = json.loads(json.dumps({"scenario": sc.to_dict(), "source": sc.source, "base_dir": sc.base_dir},
-                                    default=repr))
-    back = parse_scenario(payload["scenario"], source=payload["source"], base_dir=payload["base_dir"])
-    assert back.fingerprint() == sc.fingerprint()
+def test_child_runs_the_callers_scenario_shortened():
+    """What the child rebuilds from start()'s payload is the caller's scenario and model: the same
+    fingerprint once the run length is put back, the same options, and three output samples."""
+    sc = load_scenario("didymos-post-dart").with_overrides({"dissipation.qk_secondary": 3.0e4,
+                                                            "run.output_cadence_s": 900.0})
+    short, model, opts = warmup.child_run(warmup.payload_for(sc, "hifi", {"gravity_kernel": "general"}))
+    assert model == "hifi" and opts == {"gravity_kernel": "general"}
+    assert short.run.duration_s == pytest.approx(3 * 900.0)
+    assert sc.run.years is None   # the scenario's length is run.days (60 d)
+    restored = short.with_overrides({"run.days": sc.run.days})
+    assert restored.fingerprint() == sc.fingerprint()
 
 
 @pytest.mark.slow
 def test_child_fills_an_empty_cache(tmp_path):
     """``python -m fidelity.warmup`` on an empty NUMBA_CACHE_DIR leaves the model's chunk driver in
     that cache (slow: it compiles the simple model from scratch)."""
-    sc = load_scenario("didymos-stable")
-    payload = json.dumps({"scenario": sc.to_dict(), "source": sc.source, "base_dir": sc.base_dir,
-                          "model": "simple", "options": {}}, default=repr)
+    payload = warmup.payload_for(load_scenario("didymos-stable"), "simple")
     root = Path(__file__).resolve().parents[1]
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), FIDELITY_WARMUP="0",
                PYTHONPATH=os.pathsep.join([str(root)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))

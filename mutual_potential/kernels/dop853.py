@@ -140,8 +140,7 @@ def initial_step(rhs, args, t0, y0, f0, rtol, atol_v):
 def _stage_arg(s, h, y0, K, work):
     """work = y0 + h sum_j A[s, j] K[j] over the nonzero A[s, j]."""
     n = y0.size
-    for i in range(n):
-        work[i] = y0[i]
+    _copy(work, y0)
     for jj in range(A_NNZ[s]):
         j = A_IDX[s, jj]
         c = h * A[s, j]
@@ -323,8 +322,7 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
             for s in range(1, N_STAGES):
                 _stage_arg(s, h, yc, K, work)
                 rhs(t + C[s] * h, work, args, K[s])
-            for i in range(n):
-                y_new[i] = yc[i]
+            _copy(y_new, yc)
             for jj in range(B_IDX.size):
                 j = B_IDX[jj]
                 c = h * B[j]
