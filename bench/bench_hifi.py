@@ -7,7 +7,8 @@ Run: ``PYTHONPATH=. python bench/bench_hifi.py [--years 5] [--skip-accuracy] [--
    (radar shape if ../shared/data/didymos/didymos_primary.obj exists, else the generated one) and
    the 1.2/1.1 ellipsoidal secondary, at orders 2, 4, 6, tides and NPA on. Timed inside a compiled
    loop (no Python overhead), best of 5 repetitions, microseconds per call.
-2. The 5-year order-4 run of scenario "didymos-stable" (polyhedral primary, stable shape 1.2/1.1,
+2. The 5-year order-4 run of scenario "didymos-stable" (with and without the reversal step cap,
+   kernels/reversal.py) (polyhedral primary, stable shape 1.2/1.1,
    beta = 3 kick, tides + NPA on), DOP853 at the scenario tolerances (rtol = atol = 1e-12), 600-s
    samples in 2048-sample chunks (as ``fidelity run``), integration only (diagnostics and parquet
    writing are timed separately). Reports wall and CPU time (the machine is shared: CPU time is the
@@ -94,7 +95,7 @@ def _sys(sc):
     return build_system(sc, model="hifi")
 
 
-def long_run(years, rtol, tides=True, keep=False, kernel="fused"):
+def long_run(years, rtol, tides=True, keep=False, kernel="fused", reversal=True):
     """Integrate the scenario; returns dict with timings, counters and (optionally) samples."""
     over = {"hifi.order": 4, "run.years": years, "integrator.rtol": rtol, "integrator.atol": rtol}
     if not tides:
@@ -103,12 +104,12 @@ def long_run(years, rtol, tides=True, keep=False, kernel="fused"):
     setup, m = build_setup(sc, "hifi", model_options={"gravity_kernel": kernel})
     ts = np.arange(0.0, years * YEAR + 1.0, sc.run.output_cadence_s)
     st = integrate.initial_state(m, setup.y0, rtol=rtol, atol=rtol)
-    integrate.integrate_chunk(m, st, ts[:2], rtol=rtol, atol=rtol)  # compile / load the cache
+    integrate.integrate_chunk(m, st, ts[:2], rtol=rtol, atol=rtol, reversal_steps=reversal)  # compile / load
     n = sc.run.chunk_samples
     Ys = []
     w0, c0 = time.perf_counter(), time.process_time()
     for i in range(0, ts.size, n):
-        r = integrate.integrate_chunk(m, st, ts[i:i + n], rtol=rtol, atol=rtol)
+        r = integrate.integrate_chunk(m, st, ts[i:i + n], rtol=rtol, atol=rtol, reversal_steps=reversal)
         if r.status != 0:
             raise RuntimeError(r.message)
         st = r.state
@@ -151,6 +152,12 @@ def main(argv=None):
           f"({r['naccept']} steps, {r['nreject']} rejected, {r['nfev']} RHS evaluations, "
           f"{1e6 * cpu / r['nfev']:.2f} us CPU per evaluation incl. the integrator)")
     print(f"  diagnostics of {r['t'].size} samples: {r['diag']:.1f} s")
+    o = [long_run(a.years, a.rtol, tides=True, keep=(i == 0), reversal=False) for i in range(max(1, a.runs))]
+    wo = float(np.median([x["wall"] for x in o]))
+    dRo = float(np.max(np.linalg.norm(o[0]["R"] - r["R"], axis=1)))
+    print(f"  without the reversal step cap (integrator.reversal_steps = false): wall {wo:.1f} s (median of "
+          f"{len(o)}), {o[0]['naccept']} steps, {o[0]['nreject']} rejected, {o[0]['nfev']} RHS evaluations "
+          f"-> cap on/off: nfev x{r['nfev'] / o[0]['nfev']:.3f}, wall x{wall / wo:.3f}; max |dR| between them {dRo:.2e} m")
     print(f"  target <= 8 s wall for 5 years (issue 11): {'met' if wall * 5.0 / a.years <= 8.0 else 'MISSED'} "
           f"(scaled to 5 years: wall {wall * 5.0 / a.years:.1f} s, CPU {cpu * 5.0 / a.years:.1f} s)")
     if not a.skip_general:

@@ -7,12 +7,14 @@ Prints, for the nominal Didymos "stable" system (1.2/1.1, rho 2200, beta = 3 kic
 one run:
 1. the dissipative run (tides on both bodies with Q/k = 1e5 / 2.5e4, NPA on, sharma-relaxation) in
    the old inertial 20-state form (kernels/simple_rhs.py), the new secondary-frame form
-   (kernels/simple_bframe.py; option ``formulation``) and the new form with tidal band events: median wall time
-   of --repeats runs (excluding the first-call compile/cache load; min-max in brackets), steps,
+   (kernels/simple_bframe.py; option ``formulation``), each without and with the reversal step cap
+   (kernels/reversal.py; ``integrator.reversal_steps``, the default), and the new form with tidal
+   band events: median wall time of --repeats runs (excluding the first-call compile/cache load; min-max in brackets), steps,
    rejected steps, nfev, ns per rhs evaluation, and the ratio to the old form; plus the largest
    difference of E_free(t) and a(t) between the forms (the same model: bound stated below);
 2. the non-dissipative control in both forms: max |Delta E| / |E_free| and |Delta |H|| / |H_orb + H_B|;
-3. step statistics of the tides over 1 yr (tides off / on / band "none");
+3. step statistics of the tides over 1 yr (tides off / on / band "none"; events off / on; reversal
+   step cap off / on);
 4. SciPy ``solve_ivp(DOP853)`` driving the same jitted rhs (each form) over 2 days, extrapolated to
    the run length, as a ratio to the compiled integrator on the same rhs.
 Integration is chunked by year exactly as a run driver would.
@@ -30,9 +32,13 @@ from mutual_potential.state import pack_state
 G = 6.674e-11
 YEAR = 365.25 * 86400.0
 DAY = 86400.0
-FORMS = (("old: inertial 20-state", "inertial", False),
-         ("new: secondary frame", "secondary-frame", False),
-         ("new + tide events", "secondary-frame", True))
+# (label, formulation, tide events, reversal step cap of kernels/reversal.py)
+FORMS = (("old: inertial 20-state", "inertial", False, False),
+         ("inertial + reversal steps", "inertial", False, True),
+         ("new: secondary frame", "secondary-frame", False, False),
+         ("sec. frame + reversal", "secondary-frame", False, True),
+         ("sec. frame + rev. + events", "secondary-frame", True, True))
+CONTROL_FORMS = (FORMS[0], FORMS[2])
 # Same model, different integration variables (and step placement): the E_free(t) curves must agree
 # to 1e-5 of |E_free(0)|, i.e. to < 1 % of what the tides remove in 200 yr (~1e-3 of E_free); the
 # libration phase of the two integrations may drift apart (the integration errors differ at the
@@ -60,16 +66,18 @@ def kicked_state(s, r=1200.0):
     return y
 
 
-def run(model, y0, years, cadence_s, rtol, atol, events=False):
+def run(model, y0, years, cadence_s, rtol, atol, events=False, reversal=True):
     st = integrate.initial_state(model, y0, rtol=rtol, atol=atol)
     # warm-up (compile or cache load) outside the timing
-    integrate.integrate_chunk(model, st, [cadence_s], rtol=rtol, atol=atol, tide_events=events)
+    integrate.integrate_chunk(model, st, [cadence_s], rtol=rtol, atol=atol, tide_events=events,
+                              reversal_steps=reversal)
     t_all = np.arange(0.0, years * YEAR + 0.5 * cadence_s, cadence_s)
     Ys = []
     t0 = time.perf_counter()
     for k in range(int(math.ceil(years))):
         sel = t_all[(t_all >= k * YEAR) & (t_all < (k + 1) * YEAR)] if k + 1 < years else t_all[t_all >= k * YEAR]
-        res = integrate.integrate_chunk(model, st, sel, rtol=rtol, atol=atol, tide_events=events)
+        res = integrate.integrate_chunk(model, st, sel, rtol=rtol, atol=atol, tide_events=events,
+                                        reversal_steps=reversal)
         if res.status != 0:
             raise RuntimeError(res.message)
         st = res.state
@@ -99,11 +107,11 @@ def main():
     y0 = kicked_state(s)
     ref = None
     walls0 = None
-    for label, form, ev in FORMS:
+    for label, form, ev, rev in FORMS:
         m = models.build_model("simple", s, formulation=form)
         walls = []
         for _ in range(a.repeats):
-            t, Y, st, wall = run(m, y0, a.years, cad, a.rtol, a.atol, events=ev)
+            t, Y, st, wall = run(m, y0, a.years, cad, a.rtol, a.atol, events=ev, reversal=rev)
             walls.append(wall)
         d = m.diagnostics(t, Y)
         w = statistics.median(walls)
@@ -129,7 +137,7 @@ def main():
     if not a.skip_control:
         s0 = system(False, False)
         y00 = kicked_state(s0)
-        for label, form, _ in FORMS[:2]:
+        for label, form, _, _ in CONTROL_FORMS:
             m0 = models.build_model("simple", s0, formulation=form)
             t, Y, st0, wall0 = run(m0, y00, a.years, cad, a.rtol, a.atol)
             d0 = m0.diagnostics(t, Y)
@@ -145,16 +153,16 @@ def main():
     for label, sys_ in (("tides off", system(False, False)), ("tides on (J&S band)", system(True, False)),
                         ("tides on (band none)", system(True, False, band="none"))):
         mm = models.build_model("simple", sys_, formulation="secondary-frame")   # events need this form
-        for ev in (False, True):
-            _, _, s1, w1 = run(mm, kicked_state(sys_), 1.0, cad, a.rtol, a.atol, events=ev)
-            print(f"[1 yr] {label:22s} events {'on ' if ev else 'off'} steps {s1.naccept:6d} "
-                  f"rejected {s1.nreject:6d} wall {w1:.3f} s")
+        for ev, rev in ((False, False), (True, False), (False, True)):
+            _, _, s1, w1 = run(mm, kicked_state(sys_), 1.0, cad, a.rtol, a.atol, events=ev, reversal=rev)
+            print(f"[1 yr] {label:22s} events {'on ' if ev else 'off'} reversal steps {'on ' if rev else 'off'} "
+                  f"steps {s1.naccept:6d} rejected {s1.nreject:6d} nfev {s1.nfev:7d} wall {w1:.3f} s")
 
     # SciPy solve_ivp(DOP853) with the same jitted rhs, each form
     from scipy.integrate import solve_ivp
     sc = integrate.atol_scale(y0)
     span = 2 * DAY
-    for label, form, _ in FORMS[:2]:
+    for label, form, _, _ in CONTROL_FORMS:
         m = models.build_model("simple", s, formulation=form)
         fm = m.internal
         rhs, n, x0, atol_v = ((m.rhs, 20, y0, a.atol * sc) if fm is None

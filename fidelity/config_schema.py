@@ -158,6 +158,12 @@ class IntegratorConfig:
     at the edges of the tidal band (kernels/simple_bframe.py ``bframe_tide_event``) instead of leaving
     them to the error control. Same equations; off by default because for the Didymos scenarios the
     band is never entered (bench/bench_simple.py measures it).
+
+    ``reversal_steps``: method "dop853": shorten the step ahead of a predicted reversal of a tidal
+    torque's direction (mutual_potential/kernels/reversal.py) instead of letting a rejected step find
+    it. Same equations and the same error test (it only shortens steps); on by default because it
+    saves step attempts on every dissipative Didymos run (README "Performance"). Methods "adams" and
+    "lgvi" choose their own steps: it does not apply to them.
     """
 
     method: str = "dop853"
@@ -165,6 +171,7 @@ class IntegratorConfig:
     atol: float = 3e-13
     max_steps: int = DEFAULT_MAX_STEPS
     tide_events: bool = False
+    reversal_steps: bool = True
 
 
 @dataclass(frozen=True)

@@ -187,7 +187,8 @@ def iter_chunks(setup: Setup, mdl, state, first_chunk: int = 0):
     for i in range(first_chunk, n_chunks):
         signals.check()  # [integrity] a SIGTERM/SIGHUP whose exception was swallowed stops the run here
         res = integrate_chunk(mdl, state, ts[i * C:(i + 1) * C], method=it.method, rtol=it.rtol, atol=it.atol,
-                              max_steps=it.max_steps, tide_events=it.tide_events)
+                              max_steps=it.max_steps, tide_events=it.tide_events,
+                              reversal_steps=it.reversal_steps)
         state = res.state
         yield i, n_chunks, res, table_from_samples(mdl, res.t, res.Y, columns)
         if res.status != 0:

@@ -40,6 +40,7 @@ from typing import Optional
 import numpy as np
 
 from .kernels import dop853 as _dop
+from .kernels import reversal as _rv
 from .state import N_STATE, check_state
 
 DEFAULT_RTOL = 3e-13
@@ -269,7 +270,8 @@ def check_method(model, method: str) -> "Method":
 def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop853",
                     rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
                     max_steps: int = DEFAULT_MAX_STEPS, h_min: float = 0.0,
-                    step: Optional[float] = None, tide_events: bool = False) -> ChunkResult:
+                    step: Optional[float] = None, tide_events: bool = False,
+                    reversal_steps: bool = True) -> ChunkResult:
     """Integrate ``model`` from ``state`` and return dense-output samples at ``t_samples`` [s].
 
     t_samples must be increasing and not before the current time (samples inside the last step of
@@ -280,6 +282,10 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     (the simple model's secondary-frame form): cut the steps at the tidal torques' non-smooth points
     (kernels.simple_bframe.bframe_tide_event) instead of letting the error control find them. Same
     equations. Refused (IntegrationError) for any other model or method: never silently ignored.
+    ``reversal_steps`` (method "dop853"; default on): shorten the step ahead of a predicted reversal of
+    a tidal torque's direction (kernels/reversal.py) instead of letting a rejected step find it. It
+    only shortens steps (the error test is unchanged) and does nothing with every tide off. Methods
+    "adams" and "lgvi" choose their steps themselves (VODE's; a fixed grid): it does not apply to them.
     """
     check_method(model, method)
     _check_tols(rtol, atol)
@@ -308,7 +314,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     form = model.internal
     if form is not None:
         return _internal_chunk(model, form, state, ts, rtol, atol, int(max_steps), h_min, has_pend,
-                               bool(tide_events))
+                               bool(tide_events), bool(reversal_steps))
     y = np.ascontiguousarray(state.y, dtype=np.float64)
     sc = atol_scale(y) if state.scale is None else np.asarray(state.scale, float)
     f = state.f
@@ -321,15 +327,14 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
                              state.t, y, model.args, f, state.h)
     pF, pY, Y, y_end, f_end, yold_end, F_end = _dense_buffers(state, has_pend, N_STATE, ts.size)
     drv = model.chunk_driver
-    if drv is not None:
-        call = (drv, model.args)
-    else:
-        call = (_dop.dop853_chunk, model.rhs, model.guard, model.args)
-    (status, nw, t_end, h_end, nfev, nacc, nrej, t_old, h_last) = call[0](
-        *call[1:], float(state.t), y, np.ascontiguousarray(f), float(h), ts,
+    if drv is None:   # an effect registered from outside: the generic kernel with the dispatchers
+        def drv(*a):
+            return _dop.dop853_chunk_capped(model.rhs, model.guard, _rv.common_cap, a[-1], *a[:-1])
+    (status, nw, t_end, h_end, nfev, nacc, nrej, t_old, h_last) = drv(
+        model.args, float(state.t), y, np.ascontiguousarray(f), float(h), ts,
         float(rtol), np.ascontiguousarray(atol * sc), int(max_steps), float(h_min),
         float(state.dense_t_old if has_pend else 0.0), float(state.dense_h if has_pend else 0.0),
-        pY, pF, Y, y_end, f_end, yold_end, F_end)
+        pY, pF, Y, y_end, f_end, yold_end, F_end, bool(reversal_steps))
     new = IntegratorState(t=float(t_end), y=y_end, h=float(h_end), nfev=state.nfev + nfev0 + int(nfev),
                           naccept=state.naccept + int(nacc), nreject=state.nreject + int(nrej),
                           f=f_end, scale=sc, dense_t_old=float(t_old), dense_h=float(h_last),
@@ -342,7 +347,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     return ChunkResult(t=ts[:nw].copy(), Y=Y[:nw].copy(), state=new, status=status, message=msg)
 
 
-def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pend, events):
+def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pend, events, use_cap):
     """Method "dop853" in the model's internal variables (Model.internal): integrate z, convert the
     samples and the final state to the common state."""
     sc = atol_scale(state.y) if state.scale is None else np.asarray(state.scale, float)
@@ -366,7 +371,7 @@ def _internal_chunk(model, form, state, ts, rtol, atol, max_steps, h_min, has_pe
         model.args, float(state.t), z, np.ascontiguousarray(f), float(h), ts,
         float(rtol), atol_v, int(max_steps), float(h_min),
         float(state.dense_t_old if has_pend else 0.0), float(state.dense_h if has_pend else 0.0),
-        pY, pF, Z, z_end, f_end, zold_end, F_end, events)
+        pY, pF, Z, z_end, f_end, zold_end, F_end, events, use_cap)
     y_end = form.from_internal(z_end, y_ref)[0]
     new = IntegratorState(t=float(t_end), y=y_end, h=float(h_end), nfev=state.nfev + nfev0 + int(nfev),
                           naccept=state.naccept + int(nacc), nreject=state.nreject + int(nrej),

@@ -115,7 +115,7 @@ def _secondary_frame_form(es) -> InternalForm:
         rhs, chunk, step = _sb.bframe_rhs, _bframe_driver.bframe_chunk, _bframe_driver.bframe_initial_step
     else:
         rhs = bind_rhs(_sb.bframe_rhs_with, es.chain, es.sizes)
-        chunk, step = generic_drivers(rhs, _sb.bframe_guard, _sb.bframe_tide_event)
+        chunk, step = generic_drivers(rhs, _sb.bframe_guard, _sb.bframe_tide_event, _sb.bframe_cap)
     return InternalForm(name="secondary-frame", n=_sb.N_INTERNAL, rhs=rhs,
                         guard=_sb.bframe_guard, chunk_driver=chunk, step_driver=step, to_internal=to_internal,
                         from_internal=from_internal, scale=scale)

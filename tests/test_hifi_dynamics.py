@@ -167,7 +167,12 @@ def test_tides_conserve_momentum_and_dissipate_energy():
     setup, m = didymos(order=4, tides=True, npa=True)
     T = 2 * DAY
     t = np.arange(0.0, T + 1.0, 60.0)
-    res = run(m, setup.y0, t, rtol=1e-13, atol=1e-13)
+    # rtol 3e-14, not the 1e-13 of the other tests: the energy identity below is checked to 3e-5 of
+    # the ~12 J dissipated, i.e. ~4e-4 J, while E_total ~ 1e10 J (the primary's spin), so at 1e-13 the
+    # integration error of E_total alone is of the size of the bound (measured 1.8e-5 and 3.3e-5 of W
+    # without and with the reversal step cap, kernels/reversal.py, whose steps sit closer to the
+    # tolerance); at 3e-14 it is 1.6e-6 ... 2.8e-6 of W, and the test measures the identity.
+    res = run(m, setup.y0, t, rtol=3e-14, atol=3e-14)
     d = m.diagnostics(res.t, res.Y)
     H = H_of(d)
     H0 = np.linalg.norm(H[0])
@@ -195,7 +200,7 @@ def test_tides_conserve_momentum_and_dissipate_energy():
     assert dE < 0.0 and W < -1.0   # a few J per day are dissipated (tidal work ~ -6 J/day)
     # tolerance: trapezoid error of a power with kinks at the tidal direction reversals (P is
     # continuous, -Gamma |phidot_perp|, but its slope jumps; O(dt^2) per kink, 60-s samples) plus the
-    # integration error (~1e-12 |E_free| ~ 1e-4 J at rtol 1e-13); measured 2.8e-6 relative.
+    # integration error (rtol 3e-14, above); measured 1.6e-6 (step cap on) and 2.8e-6 (off) relative.
     assert abs(dE - W) <= 3e-5 * abs(W)
     # monotone decrease, up to the integration error between samples
     assert np.all(np.diff(E) <= 1e-11 * abs(d["energy_free_J"][0]))

@@ -51,19 +51,26 @@ def power_rows(chain, sizes):
     return _BOUND[key]
 
 
-def generic_drivers(rhs, guard, event=None):
+def generic_drivers(rhs, guard, event=None, cap=None):
     """(chunk_driver, step_driver) over the generic DOP853 kernels for a bound ``rhs`` (the
-    arguments of kernels.dop853.dop853_chunk without rhs and guard; the chunk driver takes a final
-    ``events`` flag: locate the roots of ``event``, when given, as kernels/bframe_driver.py does)."""
+    arguments of kernels.dop853.dop853_chunk without rhs and guard; the chunk driver takes final
+    ``events`` and ``use_cap`` flags: locate the roots of ``event``, when given, as
+    kernels/bframe_driver.py does, and shorten the steps with ``cap`` (kernels/reversal.py); the
+    common state's cap, kernels.reversal.common_cap, when None)."""
+    from ..kernels import reversal as _rv
+
+    cap = _rv.common_cap if cap is None else cap
 
     def chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
-              pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, events=False):
+              pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, events=False,
+              use_cap=False):
         if events and event is not None:
-            return _dop.dop853_chunk_events(rhs, guard, event, True, args, t, y, f, h, t_samples, rtol,
-                                            atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old,
+            return _dop.dop853_chunk_events(rhs, guard, event, True, cap, use_cap, args, t, y, f, h, t_samples,
+                                            rtol, atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old,
                                             pend_F, Y_out, y_end, f_end, yold_end, F_end)
-        return _dop.dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
-                                 pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end)
+        return _dop.dop853_chunk_capped(rhs, guard, cap, use_cap, args, t, y, f, h, t_samples, rtol, atol_v,
+                                        max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end,
+                                        f_end, yold_end, F_end)
 
     def step(args, t0, y0, f0, rtol, atol_v):
         return _dop.initial_step(rhs, args, t0, y0, f0, rtol, atol_v)

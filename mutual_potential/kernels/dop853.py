@@ -224,14 +224,23 @@ def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_step
     """:func:`dop853_chunk_events` without events (the arguments are documented there)."""
     # event=None: numba prunes the event branch at compile time (no dispatcher value is referenced
     # here, which would make every driver built on this function uncacheable)
-    return dop853_chunk_events(rhs, guard, None, False, args, t, y, f, h, t_samples, rtol, atol_v,
-                               max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
+    return dop853_chunk_events(rhs, guard, None, False, None, False, args, t, y, f, h, t_samples, rtol,
+                               atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
                                Y_out, y_end, f_end, yold_end, F_end)
 
 
 @njit(cache=True, nogil=True)
-def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_samples, rtol, atol_v,
-                        max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
+def dop853_chunk_capped(rhs, guard, cap, use_cap, args, t, y, f, h, t_samples, rtol, atol_v, max_steps,
+                        h_min, pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
+    """:func:`dop853_chunk_events` without events, with the step cap ``cap`` (used if ``use_cap``)."""
+    return dop853_chunk_events(rhs, guard, None, False, cap, use_cap, args, t, y, f, h, t_samples, rtol,
+                               atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
+                               Y_out, y_end, f_end, yold_end, F_end)
+
+
+@njit(cache=True, nogil=True)
+def dop853_chunk_events(rhs, guard, event, use_events, cap, use_cap, args, t, y, f, h, t_samples, rtol,
+                        atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
                         Y_out, y_end, f_end, yold_end, F_end):
     """Advance from (t, y, f=rhs(t,y), h) until the last of t_samples is covered.
 
@@ -242,6 +251,12 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
     rejected) and retried cut to theta h, so that no step straddles the non-smooth point; the step
     after a cut starts again from the step size proposed before the cut. The equations are
     unchanged: only where the steps fall.
+
+    Step cap (``use_cap``; ``cap`` None: compiled without): ``cap(h_next, h, y0, y1, args) -> float``
+    may shorten the step proposed after an accepted step of length h from y0 to y1 (it must return
+    a value in (0, h_next]; kernels/reversal.py: ahead of the tidal torque's direction reversals).
+    It never lengthens a step, so the error control's accept/reject test is untouched; it depends
+    only on the accepted step, so chunking stays exact.
 
     Parameters
     ----------
@@ -383,6 +398,9 @@ def dop853_chunk_events(rhs, guard, event, use_events, args, t, y, f, h, t_sampl
                 nreject += 1
         if not accepted:
             break
+        if cap is not None:
+            if use_cap:
+                h_next = cap(h_next, h, yc, y_new, args)
         naccept += 1
         t_old = t
         h_used = h

@@ -46,6 +46,7 @@ from . import effect_chain as _ec
 from .eom import assemble_bframe_rhs_s
 from .frames import dcm_from_quat_s, mtv_s, mv_s
 from . import dop853 as _dop
+from . import reversal as _rv
 from . import tides as _td
 from .maccullagh import maccullagh_s
 from .simple_rhs import SP_IA, SP_IB, SP_MB, SP_MRED, SP_MUA, simple_guard
@@ -123,18 +124,10 @@ def bframe_scale(sc, out):
 
 @njit(cache=True, inline="always")
 def _perp_and_band(z, wx, wy, wz, K, tau, Iz):
-    """(phidot_perp (3), delta) of one body with inertial spin w (B components) at state z:
-    phidot = w - R x V / r^2, its part normal to R (note §B.2), and the band half-width
-    delta = Gamma0 tau / Iz = K tau / (Iz r^6) [rad/s] (note §B.3)."""
-    rx, ry, rz = z[0], z[1], z[2]
-    r2 = rx * rx + ry * ry + rz * rz
-    ir2 = 1.0 / r2
-    hx = ry * z[5] - rz * z[4]
-    hy = rz * z[3] - rx * z[5]
-    hz = rx * z[4] - ry * z[3]
-    px, py, pz = wx - hx * ir2, wy - hy * ir2, wz - hz * ir2
-    pr = (px * rx + py * ry + pz * rz) * ir2
-    return px - pr * rx, py - pr * ry, pz - pr * rz, K * tau / (Iz * r2 * r2 * r2)
+    """(phidot_perp (3), delta) of one body with inertial spin w (B components) at state z
+    (kernels.tides.perp_spin_s and band_halfwidth_s, note §B.2-B.3)."""
+    px, py, pz = _td.perp_spin_s(z[0], z[1], z[2], z[3], z[4], z[5], wx, wy, wz)
+    return px, py, pz, _td.band_halfwidth_s(z[0], z[1], z[2], K, tau, Iz)
 
 
 @njit(cache=True)
@@ -246,3 +239,20 @@ def _wa_in_b(z):
     nb = 1.0 / math.sqrt(z[12] * z[12] + z[13] * z[13] + z[14] * z[14] + z[15] * z[15])
     RB = dcm_from_quat_s(z[12] * nb, z[13] * nb, z[14] * nb, z[15] * nb)
     return mtv_s(RB, z[6], z[7], z[8])
+
+
+@njit(cache=True)
+def bframe_cap(h_next, h, z0, z1, args):
+    """Step cap ahead of the tidal torques' direction reversals (kernels/reversal.py) for the
+    secondary-frame state: relative spins from r, v and both spins in B components."""
+    ep = args[1]
+    o = _td.TIDE_BLOCK
+    if ep[o + _td.TP_ON_B] != 0.0:
+        h_next = _rv.body_cap(h_next, h, ep, _td.TP_K_B, _td.TP_TAU_B, _td.TP_IZ_B,
+                               (z0[0], z0[1], z0[2]), (z0[3], z0[4], z0[5]), (z0[9], z0[10], z0[11]),
+                               (z1[0], z1[1], z1[2]), (z1[3], z1[4], z1[5]), (z1[9], z1[10], z1[11]))
+    if ep[o + _td.TP_ON_A] != 0.0:
+        h_next = _rv.body_cap(h_next, h, ep, _td.TP_K_A, _td.TP_TAU_A, _td.TP_IZ_A,
+                               (z0[0], z0[1], z0[2]), (z0[3], z0[4], z0[5]), _wa_in_b(z0),
+                               (z1[0], z1[1], z1[2]), (z1[3], z1[4], z1[5]), _wa_in_b(z1))
+    return h_next

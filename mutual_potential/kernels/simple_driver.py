@@ -10,16 +10,18 @@ same in its own driver module and sets ``Model.chunk_driver`` / ``Model.step_dri
 from numba import njit
 
 from . import dop853 as _dop
+from . import reversal as _rv
 from . import simple_rhs as _sr
 
 
 @njit(cache=True, nogil=True)
 def simple_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
-                 pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
-    """kernels.dop853.dop853_chunk with rhs = simple_rhs, guard = simple_guard (same arguments)."""
-    return _dop.dop853_chunk(_sr.simple_rhs, _sr.simple_guard, args, t, y, f, h, t_samples, rtol, atol_v,
-                        max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
-                        Y_out, y_end, f_end, yold_end, F_end)
+                 pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, use_cap):
+    """kernels.dop853.dop853_chunk_capped with rhs = simple_rhs, guard = simple_guard and the
+    reversal step cap of the common state (kernels.reversal.common_cap, used if ``use_cap``)."""
+    return _dop.dop853_chunk_capped(_sr.simple_rhs, _sr.simple_guard, _rv.common_cap, use_cap, args, t, y, f,
+                                    h, t_samples, rtol, atol_v, max_steps, h_min, pend_t_old, pend_h,
+                                    pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end)
 
 
 @njit(cache=True, nogil=True)

@@ -63,6 +63,26 @@ BAND_JACOBSON_SCHEERES = 1
 
 
 @njit(cache=True, inline="always")
+def perp_spin_s(rx, ry, rz, vx, vy, vz, wx, wy, wz):
+    """phidot_perp (3-tuple) [rad/s] of a body with inertial spin w, in the frame of the inputs (note
+    §B.2): ``phidot = w - R x V / r^2`` less its part along R. The same quantity as the torque's
+    direction in :func:`tidal_at`, for the callers that need it without the torque: the band events
+    (kernels/simple_bframe.py) and the step placement at the reversals (kernels/reversal.py)."""
+    ir2 = 1.0 / (rx * rx + ry * ry + rz * rz)
+    hx, hy, hz = cross_s(rx, ry, rz, vx, vy, vz)
+    px, py, pz = wx - hx * ir2, wy - hy * ir2, wz - hz * ir2
+    pr = (px * rx + py * ry + pz * rz) * ir2
+    return px - pr * rx, py - pr * ry, pz - pr * rz
+
+
+@njit(cache=True, inline="always")
+def band_halfwidth_s(rx, ry, rz, K, tau, Iz):
+    """Band half-width delta = Gamma0 tau / Iz = K tau / (Iz r^6) [rad/s] at separation R (note §B.3)."""
+    r2 = rx * rx + ry * ry + rz * rz
+    return K * tau / (Iz * r2 * r2 * r2)
+
+
+@njit(cache=True, inline="always")
 def _one_body(K, tau, Iz, band, measure, ir6, rhx, rhy, rhz, px, py, pz):
     """Tidal torque vector on one body from its relative spin phidot = (px, py, pz) [rad/s]."""
     pr = px * rhx + py * rhy + pz * rhz
