@@ -132,3 +132,72 @@ def test_bad_inputs():
         integrate.integrate_chunk(m, st, [1.0], rtol=0.0)
     with pytest.raises(integrate.IntegrationError, match="before"):
         integrate.integrate_chunk(m, st, [-1.0])
+
+
+def test_generated_tableau_is_current_and_bit_identical_to_the_tableau_loops():
+    """kernels/dop853_tableau.py is generated (mutual_potential/dop853_codegen.py): it must equal what the
+    generator makes from the installed SciPy coefficients, and its straight-line sums must give, bit
+    for bit, the one-pass-per-coefficient loops over the tableau arrays (same operations, same order).
+    A reordered or mistyped term changes the last bits of some component."""
+    from numba import njit
+
+    from mutual_potential.kernels import dop853 as dop
+    from mutual_potential import dop853_codegen
+    from mutual_potential.kernels import dop853_tableau as tab
+
+    assert dop853_codegen.TARGET.read_text() == dop853_codegen.source()
+
+    @njit
+    def rhs(t, y, args, out):          # nonlinear, so every stage differs
+        for i in range(y.size):
+            out[i] = math.sin(y[i] * (i + 1)) + 0.1 * t
+
+    @njit
+    def loops(t, h, y0, K, work, y_new, e5v, e3v):
+        n = y0.size
+        for s in range(1, dop.N_STAGES):
+            for i in range(n):
+                work[i] = y0[i]
+            for j in range(s):
+                if dop.A[s, j] != 0.0:
+                    c = h * dop.A[s, j]
+                    for i in range(n):
+                        work[i] += c * K[j, i]
+            rhs(t + dop.C[s] * h, work, (0.0,), K[s])
+        for i in range(n):
+            y_new[i] = y0[i]
+        for j in range(dop.N_STAGES):
+            if dop.B[j] != 0.0:
+                c = h * dop.B[j]
+                for i in range(n):
+                    y_new[i] += c * K[j, i]
+        for i in range(n):
+            e5v[i] = 0.0
+            e3v[i] = 0.0
+        for j in range(dop.N_STAGES + 1):
+            if dop.E5[j] != 0.0 or dop.E3[j] != 0.0:
+                for i in range(n):
+                    e5v[i] += dop.E5[j] * K[j, i]
+                    e3v[i] += dop.E3[j] * K[j, i]
+
+    @njit
+    def generated(t, h, y0, K, work, y_new, e5v, e3v):
+        tab.stages(rhs, (0.0,), t, h, y0, K, work)
+        tab.solution(h, y0, K, y_new)
+        tab.error_vectors(K, e5v, e3v)
+
+    rng = np.random.default_rng(5)
+    n = 7
+    y0 = rng.normal(size=n)
+    out = []
+    for fn in (loops, generated):
+        K = np.zeros((dop.N_STAGES_EXT, n))
+        rhs(0.3, y0, (0.0,), K[0])
+        K[dop.N_STAGES] = rng.normal(size=n) if fn is loops else out[0][0][dop.N_STAGES]
+        bufs = [np.empty(n) for _ in range(4)]
+        fn(0.3, 0.7, y0, K, *bufs)
+        out.append((K, bufs))
+    (K1, b1), (K2, b2) = out
+    assert np.array_equal(K1, K2)
+    for x, y in zip(b1[1:], b2[1:]):     # y_new, e5v, e3v
+        assert np.array_equal(x, y)

@@ -27,6 +27,8 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _c
 
+from . import dop853_tableau as _tab
+
 N_STAGES = _c.N_STAGES                       # 12
 N_STAGES_EXT = _c.N_STAGES_EXTENDED          # 16
 N_INTERP = _c.INTERPOLATOR_POWER             # 7
@@ -36,19 +38,22 @@ C = np.ascontiguousarray(_c.C, dtype=np.float64)
 E3 = np.ascontiguousarray(_c.E3, dtype=np.float64)
 E5 = np.ascontiguousarray(_c.E5, dtype=np.float64)
 D = np.ascontiguousarray(_c.D, dtype=np.float64)
-# nonzero pattern of A (row s: the j < s with A[s, j] != 0) and of B/E3/E5 -- loops skip the zeros
+# nonzero pattern of A (row s: the j < s with A[s, j] != 0) and of D -- loops skip the zeros (the
+# stage, solution and error sums of a step are straight-line code: kernels/dop853_tableau.py)
 _nz = [[j for j in range(s) if A[s, j] != 0.0] for s in range(N_STAGES_EXT)]
 A_NNZ = np.array([len(r) for r in _nz], dtype=np.int64)
 A_IDX = np.zeros((N_STAGES_EXT, N_STAGES_EXT), dtype=np.int64)
 for _s, _r in enumerate(_nz):
     A_IDX[_s, :len(_r)] = _r
-B_IDX = np.array([j for j in range(N_STAGES) if B[j] != 0.0], dtype=np.int64)
-E_IDX = np.array([j for j in range(N_STAGES + 1) if E5[j] != 0.0 or E3[j] != 0.0], dtype=np.int64)
 D_IDX = np.array([j for j in range(N_STAGES_EXT) if np.any(D[:, j] != 0.0)], dtype=np.int64)
 ERROR_ORDER = 7
 SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
+
+#: scratch a step cap keeps between the accepted steps of one chunk (kernels/reversal.py MEM_SIZE;
+#: zeroed at every chunk start, so the cap recomputes what it carries: chunking stays exact)
+CAP_MEM_SIZE = 8
 
 ST_DONE = 0
 ST_STEP_COLLAPSE = 1
@@ -252,9 +257,10 @@ def dop853_chunk_events(rhs, guard, event, use_events, cap, use_cap, args, t, y,
     after a cut starts again from the step size proposed before the cut. The equations are
     unchanged: only where the steps fall.
 
-    Step cap (``use_cap``; ``cap`` None: compiled without): ``cap(h_next, h, y0, y1, args) -> float``
-    may shorten the step proposed after an accepted step of length h from y0 to y1 (it must return
-    a value in (0, h_next]; kernels/reversal.py: ahead of the tidal torque's direction reversals).
+    Step cap (``use_cap``; ``cap`` None: compiled without): ``cap(h_next, h, y0, y1, args, mem) ->
+    float`` may shorten the step proposed after an accepted step of length h from y0 to y1 (it must
+    return a value in (0, h_next]; kernels/reversal.py: ahead of the tidal torque's direction
+    reversals); ``mem`` (CAP_MEM_SIZE,) is its scratch between the steps of this chunk, zeroed here.
     It never lengthens a step, so the error control's accept/reject test is untouched; it depends
     only on the accepted step, so chunking stays exact.
 
@@ -290,6 +296,7 @@ def dop853_chunk_events(rhs, guard, event, use_events, cap, use_cap, args, t, y,
     y_new = np.empty(n)
     f_new = np.empty(n)
     y_min = np.empty(n)
+    cap_mem = np.zeros(CAP_MEM_SIZE)
     yc = y.copy()
     fc = f.copy()
     _copy_rows(F_end, pend_F)
@@ -332,17 +339,10 @@ def dop853_chunk_events(rhs, guard, event, use_events, cap, use_cap, args, t, y,
                 status = ST_STEP_COLLAPSE
                 break
             attempts += 1
-            # stages 1..11
+            # stages 1..11 and the solution (straight-line tableau sums, kernels/dop853_tableau.py)
             _copy(K[0], fc)
-            for s in range(1, N_STAGES):
-                _stage_arg(s, h, yc, K, work)
-                rhs(t + C[s] * h, work, args, K[s])
-            _copy(y_new, yc)
-            for jj in range(B_IDX.size):
-                j = B_IDX[jj]
-                c = h * B[j]
-                for i in range(n):
-                    y_new[i] += c * K[j, i]
+            _tab.stages(rhs, args, t, h, yc, K, work)
+            _tab.solution(h, yc, K, y_new)
             rhs(t + h, y_new, args, f_new)
             _copy(K[N_STAGES], f_new)
             nfev += N_STAGES
@@ -356,16 +356,7 @@ def dop853_chunk_events(rhs, guard, event, use_events, cap, use_cap, args, t, y,
                         nreject += 1
                         continue
             # error estimate
-            for i in range(n):
-                e5v[i] = 0.0
-                e3v[i] = 0.0
-            for jj in range(E_IDX.size):
-                j = E_IDX[jj]
-                c5 = E5[j]
-                c3 = E3[j]
-                for i in range(n):
-                    e5v[i] += c5 * K[j, i]
-                    e3v[i] += c3 * K[j, i]
+            _tab.error_vectors(K, e5v, e3v)
             e5s = 0.0
             e3s = 0.0
             for i in range(n):
@@ -400,7 +391,7 @@ def dop853_chunk_events(rhs, guard, event, use_events, cap, use_cap, args, t, y,
             break
         if cap is not None:
             if use_cap:
-                h_next = cap(h_next, h, yc, y_new, args)
+                h_next = cap(h_next, h, yc, y_new, args, cap_mem)
         naccept += 1
         t_old = t
         h_used = h

@@ -31,7 +31,7 @@ import math
 from numba import njit
 
 from . import tides as _td
-from .dop853 import MIN_FACTOR
+from .dop853 import CAP_MEM_SIZE, MIN_FACTOR
 from .frames import dcm_from_quat_s, mv_s
 
 #: fraction of the remaining distance to a predicted swing that the next step may cover
@@ -42,34 +42,49 @@ GAMMA = 1.0
 MIN_SHRINK = MIN_FACTOR
 
 
+#: length of the scratch array a cap function keeps between steps (kernels.dop853: ``cap_mem``):
+#: per body (B at 0, A at 4) a valid flag and phidot_perp at the end of the last accepted step
+MEM_SIZE = CAP_MEM_SIZE
+
+
 @njit(cache=True, inline="always")
 def swing_cap(h_next, h, u0x, u0y, u0z, u1x, u1y, u1z, delta):
     """Cap [s] on the next step from one body's relative spin u (phidot_perp, rad/s, any frame) at
     the start (u0) and end (u1) of the accepted step of length h [s]; delta [rad/s] the band
-    half-width. Returns h_next itself when no closest approach lies ahead (module docstring)."""
-    dx, dy, dz = (u1x - u0x) / h, (u1y - u0y) / h, (u1z - u0z) / h
+    half-width. Returns h_next itself when no closest approach lies ahead (module docstring), or when
+    the cap could not bind (BETA s* >= h_next: decided before the square root)."""
+    dx, dy, dz = u1x - u0x, u1y - u0y, u1z - u0z          # du/dt h
+    ud = u1x * dx + u1y * dy + u1z * dz
+    if not (ud < 0.0):
+        return h_next                                      # closest approach behind (or u constant)
     dd = dx * dx + dy * dy + dz * dz
-    if dd == 0.0:
+    s = -ud / dd * h                                       # time to the closest approach [s]
+    if BETA * s >= h_next:
         return h_next
-    s = -(u1x * dx + u1y * dy + u1z * dz) / dd
-    if not (s > 0.0):
-        return h_next
-    mx, my, mz = u1x + dx * s, u1y + dy * s, u1z + dz * s
-    tau = math.sqrt((mx * mx + my * my + mz * mz + delta * delta) / dd)
+    f = s / h
+    mx, my, mz = u1x + dx * f, u1y + dy * f, u1z + dz * f
+    tau = math.sqrt((mx * mx + my * my + mz * mz + delta * delta) / dd) * h
     cap = max(BETA * s, GAMMA * tau, MIN_SHRINK * h_next)
     return min(h_next, cap)
 
 
 @njit(cache=True, inline="always")
-def body_cap(h_next, h, ep, o_k, o_tau, o_iz, r0, v0, w0, r1, v1, w1):
-    """swing_cap of one body from (R, V, w) at both ends of the step (3-tuples, one common frame)."""
-    u0 = _td.perp_spin_s(r0[0], r0[1], r0[2], v0[0], v0[1], v0[2], w0[0], w0[1], w0[2])
-    u1 = _td.perp_spin_s(r1[0], r1[1], r1[2], v1[0], v1[1], v1[2], w1[0], w1[1], w1[2])
+def body_cap(h_next, h, ep, o_k, o_tau, o_iz, mem, im, r0, v0, w0, r1, v1, w1):
+    """swing_cap of one body from (R, V, w) at both ends of the step (3-tuples, one common frame).
+    ``mem[im:im + 4]``: (valid, u) carried from the previous accepted step, whose end is this step's
+    start (the same function of the same state: identical to recomputing it), updated to u1."""
+    if mem[im] != 0.0:
+        u0x, u0y, u0z = mem[im + 1], mem[im + 2], mem[im + 3]
+    else:
+        u0x, u0y, u0z = _td.perp_spin_s(r0[0], r0[1], r0[2], v0[0], v0[1], v0[2], w0[0], w0[1], w0[2])
+    u1x, u1y, u1z = _td.perp_spin_s(r1[0], r1[1], r1[2], v1[0], v1[1], v1[2], w1[0], w1[1], w1[2])
+    mem[im] = 1.0
+    mem[im + 1], mem[im + 2], mem[im + 3] = u1x, u1y, u1z
     delta = 0.0
     if int(ep[_td.TIDE_BLOCK + _td.TP_BAND]) != _td.BAND_NONE:
         delta = _td.band_halfwidth_s(r1[0], r1[1], r1[2], ep[_td.TIDE_BLOCK + o_k],
                                      ep[_td.TIDE_BLOCK + o_tau], ep[_td.TIDE_BLOCK + o_iz])
-    return swing_cap(h_next, h, u0[0], u0[1], u0[2], u1[0], u1[1], u1[2], delta)
+    return swing_cap(h_next, h, u0x, u0y, u0z, u1x, u1y, u1z, delta)
 
 
 @njit(cache=True, inline="always")
@@ -81,16 +96,19 @@ def _spin_n(y, iq, iw):
 
 
 @njit(cache=True)
-def common_cap(h_next, h, y0, y1, args):
+def common_cap(h_next, h, y0, y1, args, mem):
     """Cap of the common 20-element state (mutual_potential/state.py; every model that integrates it:
-    the simple model's inertial form and the hifi model). ``args[1]``: the packed effect array."""
+    the simple model's inertial form and the hifi model). ``args[1]``: the packed effect array;
+    ``mem`` (MEM_SIZE,): the carried relative spins (body_cap)."""
     ep = args[1]
     if ep[_td.TIDE_BLOCK + _td.TP_ON_B] != 0.0:
-        h_next = body_cap(h_next, h, ep, _td.TP_K_B, _td.TP_TAU_B, _td.TP_IZ_B,
-                           (y0[0], y0[1], y0[2]), (y0[3], y0[4], y0[5]), _spin_n(y0, 13, 17),
-                           (y1[0], y1[1], y1[2]), (y1[3], y1[4], y1[5]), _spin_n(y1, 13, 17))
+        w0 = (0.0, 0.0, 0.0) if mem[0] != 0.0 else _spin_n(y0, 13, 17)
+        h_next = body_cap(h_next, h, ep, _td.TP_K_B, _td.TP_TAU_B, _td.TP_IZ_B, mem, 0,
+                          (y0[0], y0[1], y0[2]), (y0[3], y0[4], y0[5]), w0,
+                          (y1[0], y1[1], y1[2]), (y1[3], y1[4], y1[5]), _spin_n(y1, 13, 17))
     if ep[_td.TIDE_BLOCK + _td.TP_ON_A] != 0.0:
-        h_next = body_cap(h_next, h, ep, _td.TP_K_A, _td.TP_TAU_A, _td.TP_IZ_A,
-                           (y0[0], y0[1], y0[2]), (y0[3], y0[4], y0[5]), _spin_n(y0, 6, 10),
-                           (y1[0], y1[1], y1[2]), (y1[3], y1[4], y1[5]), _spin_n(y1, 6, 10))
+        w0 = (0.0, 0.0, 0.0) if mem[4] != 0.0 else _spin_n(y0, 6, 10)
+        h_next = body_cap(h_next, h, ep, _td.TP_K_A, _td.TP_TAU_A, _td.TP_IZ_A, mem, 4,
+                          (y0[0], y0[1], y0[2]), (y0[3], y0[4], y0[5]), w0,
+                          (y1[0], y1[1], y1[2]), (y1[3], y1[4], y1[5]), _spin_n(y1, 6, 10))
     return h_next
