@@ -162,7 +162,7 @@ class IntegratorConfig:
     ``reversal_steps``: method "dop853": shorten the step ahead of a predicted reversal of a tidal
     torque's direction (mutual_potential/kernels/reversal.py) instead of letting a rejected step find
     it. Same equations and the same error test (it only shortens steps); on by default because it
-    saves step attempts on every dissipative Didymos run (README "Performance"). Methods "adams" and
+    saves step attempts on every dissipative Didymos run (README "Benchmarks"). Methods "adams" and
     "lgvi" choose their own steps: it does not apply to them.
     """
 

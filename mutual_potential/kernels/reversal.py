@@ -24,7 +24,7 @@ What it does not do. It only *shortens* steps: the error control still accepts o
 step against rtol/atol exactly as before, so the accuracy promise is unchanged; the equations are
 unchanged. With every tide off the cap returns the proposal untouched (bit-identical runs).
 BETA and GAMMA are performance constants, not physics: chosen by the nfev of 1 yr of the
-dissipative ``didymos-stable`` run (bench/bench_simple.py "[reversal]" rows; README "Performance").
+dissipative ``didymos-stable`` run (bench/bench_simple.py, its "[1 yr]" rows; README "Benchmarks").
 """
 import math
 
