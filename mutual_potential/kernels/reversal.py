@@ -23,8 +23,11 @@ reversal, tau = 0, in a bounded number of steps).
 What it does not do. It only *shortens* steps: the error control still accepts or rejects every
 step against rtol/atol exactly as before, so the accuracy promise is unchanged; the equations are
 unchanged. With every tide off the cap returns the proposal untouched (bit-identical runs).
-BETA and GAMMA are performance constants, not physics: chosen by the nfev of 1 yr of the
-dissipative ``didymos-stable`` run (bench/bench_simple.py, its "[1 yr]" rows; README "Benchmarks").
+BETA and GAMMA are performance constants, not physics: chosen by the RHS evaluations of 1 yr of
+the dissipative kicked run of bench/bench_simple.py (secondary-frame form; no cap: 572 522):
+BETA 0.5 / 0.6 / 0.7 / 0.8 with GAMMA 1 gave 489 500 / 468 414 / 486 105 / 528 429, and GAMMA
+0.3 / 0.6 / 1 / 1.5 with BETA 0.6 gave 497 010 / 481 704 / 468 414 / 474 447; the inertial form has
+the same optimum (599 828 against 685 361 without the cap). README "Benchmarks" has the 200-yr runs.
 """
 import math
 
