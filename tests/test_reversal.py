@@ -125,3 +125,25 @@ def test_with_tides_the_cap_removes_rejections_and_keeps_the_error_within_the_to
     scale = integrate.atol_scale(y0)
     err = np.max(np.abs(on.Y - ref.Y) / scale)
     assert err <= on.state.naccept * tol, (err, on.state.naccept)
+
+
+@pytest.mark.parametrize("form", ["inertial", "secondary-frame"])
+def test_chunked_run_with_the_cap_is_bit_identical_to_the_whole_run(form):
+    """The cap carries the relative spins between the steps of a chunk and recomputes them at a
+    chunk start from the same state: a run cut into 7 chunks takes exactly the same steps."""
+    s = _system(True)
+    m = models.build_model("simple", s, formulation=form)
+    y0 = _kicked(s)
+    t = np.arange(0.0, 3 * DAY + 1.0, 900.0)
+    st = integrate.initial_state(m, y0)
+    whole = integrate.integrate_chunk(m, st, t, reversal_steps=True)
+    parts, state = [], st
+    for chunk in np.array_split(t, 7):
+        rc = integrate.integrate_chunk(m, state, chunk, reversal_steps=True)
+        parts.append(rc.Y)
+        state = rc.state
+    assert np.array_equal(np.vstack(parts), whole.Y)
+    assert (state.naccept, state.nreject) == (whole.state.naccept, whole.state.nreject)
+    # and the cap did act in this span (else the test would show nothing)
+    off = integrate.integrate_chunk(m, st, t, reversal_steps=False)
+    assert off.state.nreject > whole.state.nreject
