@@ -71,28 +71,52 @@ def swing_cap(h_next, h, u0x, u0y, u0z, u1x, u1y, u1z, delta):
     return min(h_next, cap)
 
 
+# the tidal block holds (K, tau, Iz) of each body at consecutive indices (kernels/tides.py)
+assert (_td.TP_TAU_A, _td.TP_IZ_A, _td.TP_TAU_B, _td.TP_IZ_B) == (_td.TP_K_A + 1, _td.TP_K_A + 2,
+                                                                  _td.TP_K_B + 1, _td.TP_K_B + 2)
+
+
 @njit(cache=True, inline="always")
-def body_cap(h_next, h, ep, o_k, o_tau, o_iz, mem, im, r0, v0, w0, r1, v1, w1):
-    """swing_cap of one body from (R, V, w) at both ends of the step (3-tuples, one common frame).
-    ``mem[im:im + 4]``: (valid, u) carried from the previous accepted step, whose end is this step's
-    start (the same function of the same state: identical to recomputing it), updated to u1."""
+def _body_cap(h_next, h, ep, ok, mem, im, y0, y1, body, spin):
+    """swing_cap of body ``body`` (0 = A, 1 = B; its K, tau, Iz at ep[ok:ok + 3]) between states y0
+    and y1 of a layout whose y[0:3], y[3:6] are R, V and whose ``spin(y, body)`` is that body's
+    inertial spin, all in one frame. ``mem[im:im + 4]``: (valid, u) carried from the previous
+    accepted step, whose end is this step's start (the same function of the same state: identical to
+    recomputing it, which happens only at a chunk's first step), updated to u1."""
     if mem[im] != 0.0:
         u0x, u0y, u0z = mem[im + 1], mem[im + 2], mem[im + 3]
     else:
-        u0x, u0y, u0z = _td.perp_spin_s(r0[0], r0[1], r0[2], v0[0], v0[1], v0[2], w0[0], w0[1], w0[2])
-    u1x, u1y, u1z = _td.perp_spin_s(r1[0], r1[1], r1[2], v1[0], v1[1], v1[2], w1[0], w1[1], w1[2])
+        w0 = spin(y0, body)
+        u0x, u0y, u0z = _td.perp_spin_s(y0[0], y0[1], y0[2], y0[3], y0[4], y0[5], w0[0], w0[1], w0[2])
+    w1 = spin(y1, body)
+    u1x, u1y, u1z = _td.perp_spin_s(y1[0], y1[1], y1[2], y1[3], y1[4], y1[5], w1[0], w1[1], w1[2])
     mem[im] = 1.0
     mem[im + 1], mem[im + 2], mem[im + 3] = u1x, u1y, u1z
     delta = 0.0
     if int(ep[_td.TIDE_BLOCK + _td.TP_BAND]) != _td.BAND_NONE:
-        delta = _td.band_halfwidth_s(r1[0], r1[1], r1[2], ep[_td.TIDE_BLOCK + o_k],
-                                     ep[_td.TIDE_BLOCK + o_tau], ep[_td.TIDE_BLOCK + o_iz])
+        delta = _td.band_halfwidth_s(y1[0], y1[1], y1[2], ep[ok], ep[ok + 1], ep[ok + 2])
     return swing_cap(h_next, h, u0x, u0y, u0z, u1x, u1y, u1z, delta)
 
 
 @njit(cache=True, inline="always")
-def _spin_n(y, iq, iw):
-    """Body rate of the common state (quaternion at y[iq:iq+4], body rate at y[iw:iw+3]) in N."""
+def layout_cap(h_next, h, y0, y1, args, mem, spin):
+    """The cap of every body whose tide is on (B first, then A), for a state layout given by
+    ``spin`` (see :func:`_body_cap`); ``args[1]``: the packed effect array; ``mem`` (MEM_SIZE,): the
+    carried relative spins, B at 0 and A at 4."""
+    ep = args[1]
+    o = _td.TIDE_BLOCK
+    if ep[o + _td.TP_ON_B] != 0.0:
+        h_next = _body_cap(h_next, h, ep, o + _td.TP_K_B, mem, 0, y0, y1, 1, spin)
+    if ep[o + _td.TP_ON_A] != 0.0:
+        h_next = _body_cap(h_next, h, ep, o + _td.TP_K_A, mem, 4, y0, y1, 0, spin)
+    return h_next
+
+
+@njit(cache=True, inline="always")
+def _common_spin(y, body):
+    """Inertial spin (N) of body 0 (A: QA at y[6:10], WA at y[10:13]) or 1 (B: y[13:17], y[17:20])
+    of the common state."""
+    iq, iw = (13, 17) if body == 1 else (6, 10)
     n = 1.0 / math.sqrt(y[iq] * y[iq] + y[iq + 1] * y[iq + 1] + y[iq + 2] * y[iq + 2] + y[iq + 3] * y[iq + 3])
     R = dcm_from_quat_s(y[iq] * n, y[iq + 1] * n, y[iq + 2] * n, y[iq + 3] * n)
     return mv_s(R, y[iw], y[iw + 1], y[iw + 2])
@@ -101,17 +125,5 @@ def _spin_n(y, iq, iw):
 @njit(cache=True)
 def common_cap(h_next, h, y0, y1, args, mem):
     """Cap of the common 20-element state (mutual_potential/state.py; every model that integrates it:
-    the simple model's inertial form and the hifi model). ``args[1]``: the packed effect array;
-    ``mem`` (MEM_SIZE,): the carried relative spins (body_cap)."""
-    ep = args[1]
-    if ep[_td.TIDE_BLOCK + _td.TP_ON_B] != 0.0:
-        w0 = (0.0, 0.0, 0.0) if mem[0] != 0.0 else _spin_n(y0, 13, 17)
-        h_next = body_cap(h_next, h, ep, _td.TP_K_B, _td.TP_TAU_B, _td.TP_IZ_B, mem, 0,
-                          (y0[0], y0[1], y0[2]), (y0[3], y0[4], y0[5]), w0,
-                          (y1[0], y1[1], y1[2]), (y1[3], y1[4], y1[5]), _spin_n(y1, 13, 17))
-    if ep[_td.TIDE_BLOCK + _td.TP_ON_A] != 0.0:
-        w0 = (0.0, 0.0, 0.0) if mem[4] != 0.0 else _spin_n(y0, 6, 10)
-        h_next = body_cap(h_next, h, ep, _td.TP_K_A, _td.TP_TAU_A, _td.TP_IZ_A, mem, 4,
-                          (y0[0], y0[1], y0[2]), (y0[3], y0[4], y0[5]), w0,
-                          (y1[0], y1[1], y1[2]), (y1[3], y1[4], y1[5]), _spin_n(y1, 6, 10))
-    return h_next
+    the simple model's inertial form and the hifi model)."""
+    return layout_cap(h_next, h, y0, y1, args, mem, _common_spin)

@@ -241,20 +241,16 @@ def _wa_in_b(z):
     return mtv_s(RB, z[6], z[7], z[8])
 
 
+@njit(cache=True, inline="always")
+def _bframe_spin(z, body):
+    """Inertial spin of body 0 (A: z[6:9] rotated into B) or 1 (B: z[9:12]) in B components."""
+    if body == 1:
+        return z[9], z[10], z[11]
+    return _wa_in_b(z)
+
+
 @njit(cache=True)
 def bframe_cap(h_next, h, z0, z1, args, mem):
     """Step cap ahead of the tidal torques' direction reversals (kernels/reversal.py) for the
-    secondary-frame state: relative spins from r, v and both spins in B components; ``mem``: the
-    carried relative spins (reversal.body_cap)."""
-    ep = args[1]
-    o = _td.TIDE_BLOCK
-    if ep[o + _td.TP_ON_B] != 0.0:
-        h_next = _rv.body_cap(h_next, h, ep, _td.TP_K_B, _td.TP_TAU_B, _td.TP_IZ_B, mem, 0,
-                              (z0[0], z0[1], z0[2]), (z0[3], z0[4], z0[5]), (z0[9], z0[10], z0[11]),
-                              (z1[0], z1[1], z1[2]), (z1[3], z1[4], z1[5]), (z1[9], z1[10], z1[11]))
-    if ep[o + _td.TP_ON_A] != 0.0:
-        w0 = (0.0, 0.0, 0.0) if mem[4] != 0.0 else _wa_in_b(z0)
-        h_next = _rv.body_cap(h_next, h, ep, _td.TP_K_A, _td.TP_TAU_A, _td.TP_IZ_A, mem, 4,
-                              (z0[0], z0[1], z0[2]), (z0[3], z0[4], z0[5]), w0,
-                              (z1[0], z1[1], z1[2]), (z1[3], z1[4], z1[5]), _wa_in_b(z1))
-    return h_next
+    secondary-frame state: z[0:6] are r, v and :func:`_bframe_spin` the spins, all in B components."""
+    return _rv.layout_cap(h_next, h, z0, z1, args, mem, _bframe_spin)
