@@ -139,9 +139,9 @@ def hifi_potential(Y, args):
 @njit(cache=True, nogil=True)
 def hifi_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, use_cap):
-    """kernels.dop853.dop853_chunk_capped with rhs = hifi_rhs, guard = hifi_guard (same arguments) and
+    """kernels.dop853.dop853_chunk with rhs = hifi_rhs, guard = hifi_guard (same arguments) and
     the reversal step cap of the common state (kernels.reversal.common_cap, used if ``use_cap``)."""
-    return _dop.dop853_chunk_capped(_self.hifi_rhs, _hk.hifi_guard, _rv.common_cap, use_cap, args, t, y,
+    return _dop.dop853_chunk(_self.hifi_rhs, _hk.hifi_guard, _rv.common_cap, use_cap, args, t, y,
                                     f, h, t_samples, rtol, atol_v, max_steps, h_min, pend_t_old, pend_h,
                                     pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end)
 
@@ -214,7 +214,7 @@ def hifi_potential_general(Y, args):
 def hifi_chunk_general(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                        pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, use_cap):
     """:func:`hifi_chunk` with rhs = hifi_rhs_general (and the same step cap)."""
-    return _dop.dop853_chunk_capped(_self.hifi_rhs_general, _hk.hifi_guard, _rv.common_cap, use_cap, args,
+    return _dop.dop853_chunk(_self.hifi_rhs_general, _hk.hifi_guard, _rv.common_cap, use_cap, args,
                                     t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min, pend_t_old, pend_h,
                                     pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end)
 

@@ -329,7 +329,7 @@ def integrate_chunk(model, state: IntegratorState, t_samples, method: str = "dop
     drv = model.chunk_driver
     if drv is None:   # an effect registered from outside: the generic kernel with the dispatchers
         def drv(*a):
-            return _dop.dop853_chunk_capped(model.rhs, model.guard, _rv.common_cap, a[-1], *a[:-1])
+            return _dop.dop853_chunk(model.rhs, model.guard, _rv.common_cap, a[-1], *a[:-1])
     (status, nw, t_end, h_end, nfev, nacc, nrej, t_old, h_last) = drv(
         model.args, float(state.t), y, np.ascontiguousarray(f), float(h), ts,
         float(rtol), np.ascontiguousarray(atol * sc), int(max_steps), float(h_min),

@@ -104,8 +104,9 @@ class InternalForm:
 
     name : label of the form; n : its length; rhs, guard : numba dispatchers over the internal state
     (same signatures as Model.rhs/guard, same ``args``); chunk_driver, step_driver : cached DOP853
-    drivers bound to them (chunk_driver takes kernels.dop853.dop853_chunk's arguments without rhs and
-    guard, plus a final bool ``events``: locate the form's event function's roots); to_internal(y (20,)) -> z (n,); from_internal(Z (k, n), y_ref (20,)) -> Y
+    drivers bound to them (chunk_driver takes kernels.dop853.dop853_chunk's arguments from ``args``
+    on, plus final bools ``events``: locate the form's event function's roots, and ``use_cap``: the
+    reversal step cap, kernels/reversal.py); to_internal(y (20,)) -> z (n,); from_internal(Z (k, n), y_ref (20,)) -> Y
     (k, 20), y_ref supplying what the internal form holds constant (the simple model: QA);
     scale(sc (20,)) -> (n,): the dimensionless-atol scale of the internal components.
     """
@@ -133,7 +134,8 @@ class Model:
         the packed parameter array ``effects.params``, which is also inside args).
     options : the model options actually used (e.g. sync_x_axis).
     chunk_driver, step_driver : optional cached numba wrappers of kernels.dop853.dop853_chunk /
-        initial_step with this model's rhs/guard bound (same arguments minus rhs, guard; see
+        initial_step with this model's rhs/guard (and step cap) bound (dop853_chunk's arguments from
+        ``args`` on, then a final bool ``use_cap``; initial_step's minus rhs; see
         kernels/simple_driver.py). None: integrate.py calls the generic kernels with the dispatchers
         (correct, but recompiled in every process).
     """

@@ -53,7 +53,7 @@ def power_rows(chain, sizes):
 
 def generic_drivers(rhs, guard, event=None, cap=None):
     """(chunk_driver, step_driver) over the generic DOP853 kernels for a bound ``rhs`` (the
-    arguments of kernels.dop853.dop853_chunk without rhs and guard; the chunk driver takes final
+    arguments of kernels.dop853.dop853_chunk from ``args`` on; the chunk driver takes final
     ``events`` and ``use_cap`` flags: locate the roots of ``event``, when given, as
     kernels/bframe_driver.py does, and shorten the steps with ``cap`` (kernels/reversal.py); the
     common state's cap, kernels.reversal.common_cap, when None)."""
@@ -68,7 +68,7 @@ def generic_drivers(rhs, guard, event=None, cap=None):
             return _dop.dop853_chunk_events(rhs, guard, event, True, cap, use_cap, args, t, y, f, h, t_samples,
                                             rtol, atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old,
                                             pend_F, Y_out, y_end, f_end, yold_end, F_end)
-        return _dop.dop853_chunk_capped(rhs, guard, cap, use_cap, args, t, y, f, h, t_samples, rtol, atol_v,
+        return _dop.dop853_chunk(rhs, guard, cap, use_cap, args, t, y, f, h, t_samples, rtol, atol_v,
                                         max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end,
                                         f_end, yold_end, F_end)
 

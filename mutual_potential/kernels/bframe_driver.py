@@ -10,9 +10,9 @@ from . import simple_bframe as _sb
 @njit(cache=True, nogil=True)
 def bframe_chunk_plain(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                        pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, use_cap):
-    """kernels.dop853.dop853_chunk_capped with rhs = bframe_rhs, guard = bframe_guard (no events) and
+    """kernels.dop853.dop853_chunk with rhs = bframe_rhs, guard = bframe_guard (no events) and
     the reversal step cap bframe_cap (used if ``use_cap``)."""
-    return _dop.dop853_chunk_capped(_sb.bframe_rhs, _sb.bframe_guard, _sb.bframe_cap, use_cap, args, t, y, f,
+    return _dop.dop853_chunk(_sb.bframe_rhs, _sb.bframe_guard, _sb.bframe_cap, use_cap, args, t, y, f,
                                     h, t_samples, rtol, atol_v, max_steps, h_min, pend_t_old, pend_h,
                                     pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end)
 
@@ -30,8 +30,8 @@ def bframe_chunk_events(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_
 
 def bframe_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                  pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, events, use_cap):
-    """The chunk driver of the secondary-frame form (kernels.dop853.dop853_chunk arguments without
-    rhs and guard, plus ``events`` and ``use_cap``). Two compiled variants, so that a run without
+    """The chunk driver of the secondary-frame form (kernels.dop853.dop853_chunk's arguments from
+    ``args`` on, plus ``events`` and ``use_cap``). Two compiled variants, so that a run without
     events never compiles the event code (numba compiles a driver on first use):
     :func:`bframe_chunk_plain` and :func:`bframe_chunk_events`."""
     drv = bframe_chunk_events if events else bframe_chunk_plain

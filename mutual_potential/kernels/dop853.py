@@ -223,21 +223,13 @@ def hermite(s, h, y0, f0, y1, f1, out):
 
 
 @njit(cache=True, nogil=True)
-def dop853_chunk(rhs, guard, args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
-                 pend_t_old, pend_h, pend_y_old, pend_F,
-                 Y_out, y_end, f_end, yold_end, F_end):
-    """:func:`dop853_chunk_events` without events (the arguments are documented there)."""
+def dop853_chunk(rhs, guard, cap, use_cap, args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
+                 pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
+    """:func:`dop853_chunk_events` without events (the arguments are documented there), with the step
+    cap ``cap`` (None: compiled without; used if ``use_cap``). Every model's cached chunk driver
+    binds rhs, guard and cap and passes ``use_cap`` last (kernels/simple_driver.py)."""
     # event=None: numba prunes the event branch at compile time (no dispatcher value is referenced
     # here, which would make every driver built on this function uncacheable)
-    return dop853_chunk_events(rhs, guard, None, False, None, False, args, t, y, f, h, t_samples, rtol,
-                               atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
-                               Y_out, y_end, f_end, yold_end, F_end)
-
-
-@njit(cache=True, nogil=True)
-def dop853_chunk_capped(rhs, guard, cap, use_cap, args, t, y, f, h, t_samples, rtol, atol_v, max_steps,
-                        h_min, pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end):
-    """:func:`dop853_chunk_events` without events, with the step cap ``cap`` (used if ``use_cap``)."""
     return dop853_chunk_events(rhs, guard, None, False, cap, use_cap, args, t, y, f, h, t_samples, rtol,
                                atol_v, max_steps, h_min, pend_t_old, pend_h, pend_y_old, pend_F,
                                Y_out, y_end, f_end, yold_end, F_end)

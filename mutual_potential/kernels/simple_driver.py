@@ -17,9 +17,9 @@ from . import simple_rhs as _sr
 @njit(cache=True, nogil=True)
 def simple_chunk(args, t, y, f, h, t_samples, rtol, atol_v, max_steps, h_min,
                  pend_t_old, pend_h, pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end, use_cap):
-    """kernels.dop853.dop853_chunk_capped with rhs = simple_rhs, guard = simple_guard and the
+    """kernels.dop853.dop853_chunk with rhs = simple_rhs, guard = simple_guard and the
     reversal step cap of the common state (kernels.reversal.common_cap, used if ``use_cap``)."""
-    return _dop.dop853_chunk_capped(_sr.simple_rhs, _sr.simple_guard, _rv.common_cap, use_cap, args, t, y, f,
+    return _dop.dop853_chunk(_sr.simple_rhs, _sr.simple_guard, _rv.common_cap, use_cap, args, t, y, f,
                                     h, t_samples, rtol, atol_v, max_steps, h_min, pend_t_old, pend_h,
                                     pend_y_old, pend_F, Y_out, y_end, f_end, yold_end, F_end)
 
