@@ -63,16 +63,31 @@ BAND_JACOBSON_SCHEERES = 1
 
 
 @njit(cache=True, inline="always")
-def perp_spin_s(rx, ry, rz, vx, vy, vz, wx, wy, wz):
-    """phidot_perp (3-tuple) [rad/s] of a body with inertial spin w, in the frame of the inputs (note
-    §B.2): ``phidot = w - R x V / r^2`` less its part along R. The same quantity as the torque's
-    direction in :func:`tidal_at`, for the callers that need it without the torque: the band events
-    (kernels/simple_bframe.py) and the step placement at the reversals (kernels/reversal.py)."""
+def orbit_rate_s(rx, ry, rz, vx, vy, vz):
+    """(w_orb (3), 1/r^2): the orbit's angular velocity ``w_orb = R x V / r^2`` [rad/s] (note §B.2)
+    and 1/r^2 [m^-2], in the frame of R [m] and V [m/s]."""
     ir2 = 1.0 / (rx * rx + ry * ry + rz * rz)
     hx, hy, hz = cross_s(rx, ry, rz, vx, vy, vz)
-    px, py, pz = wx - hx * ir2, wy - hy * ir2, wz - hz * ir2
+    return hx * ir2, hy * ir2, hz * ir2, ir2
+
+
+@njit(cache=True, inline="always")
+def perp_part_s(px, py, pz, rx, ry, rz, ir2):
+    """The part of the relative spin phidot = (px, py, pz) normal to R (ir2 = 1/|R|^2): phidot_perp
+    (note §B.2; a spin about the line of centres raises no bulge lag)."""
     pr = (px * rx + py * ry + pz * rz) * ir2
     return px - pr * rx, py - pr * ry, pz - pr * rz
+
+
+@njit(cache=True, inline="always")
+def perp_spin_s(rx, ry, rz, vx, vy, vz, wx, wy, wz):
+    """phidot_perp (3-tuple) [rad/s] of a body with inertial spin w, in the frame of the inputs:
+    ``phidot = w - w_orb`` (:func:`orbit_rate_s`) less its part along R (:func:`perp_part_s`). The
+    torque (:func:`tidal_at`) is built from the same two pieces; this is the form for the callers that
+    need only phidot_perp: the band events (kernels/simple_bframe.py) and the step placement at the
+    reversals (kernels/reversal.py)."""
+    ox, oy, oz, ir2 = orbit_rate_s(rx, ry, rz, vx, vy, vz)
+    return perp_part_s(wx - ox, wy - oy, wz - oz, rx, ry, rz, ir2)
 
 
 @njit(cache=True, inline="always")
@@ -83,10 +98,9 @@ def band_halfwidth_s(rx, ry, rz, K, tau, Iz):
 
 
 @njit(cache=True, inline="always")
-def _one_body(K, tau, Iz, band, measure, ir6, rhx, rhy, rhz, px, py, pz):
-    """Tidal torque vector on one body from its relative spin phidot = (px, py, pz) [rad/s]."""
-    pr = px * rhx + py * rhy + pz * rhz
-    qx, qy, qz = px - pr * rhx, py - pr * rhy, pz - pr * rhz
+def _one_body(K, tau, Iz, band, measure, ir6, px, py, pz, qx, qy, qz):
+    """Tidal torque vector on one body from its relative spin phidot = (px, py, pz) and its part
+    normal to R, phidot_perp = (qx, qy, qz) [rad/s]."""
     nperp = math.sqrt(qx * qx + qy * qy + qz * qz)
     if nperp == 0.0:
         return 0.0, 0.0, 0.0, 0.0
@@ -107,28 +121,28 @@ def _one_body(K, tau, Iz, band, measure, ir6, rhx, rhy, rhz, px, py, pz):
 def tidal_at(rx, ry, rz, vx, vy, vz, wax, way, waz, wbx, wby, wbz, p, o):
     """Scalar core, parameters at ``p[o:o + N_TIDE_PARAMS]``: returns (GAx, GAy, GAz, GBx, GBy, GBz,
     gx, gy, gz, power), vectors in the common frame of the inputs, power = dE/dt [W] <= 0."""
-    r2 = rx * rx + ry * ry + rz * rz
-    r = math.sqrt(r2)
-    rhx, rhy, rhz = rx / r, ry / r, rz / r
-    hx, hy, hz = cross_s(rx, ry, rz, vx, vy, vz)
-    ox, oy, oz = hx / r2, hy / r2, hz / r2
-    ir6 = 1.0 / (r2 * r2 * r2)
+    ox, oy, oz, ir2 = orbit_rate_s(rx, ry, rz, vx, vy, vz)
+    ir6 = ir2 * ir2 * ir2
     band = int(p[o + TP_BAND])
     measure = int(p[o + TP_MEASURE])
     GAx = GAy = GAz = 0.0
     GBx = GBy = GBz = 0.0
     power = 0.0
     if p[o + TP_ON_A] != 0.0:
+        px, py, pz = wax - ox, way - oy, waz - oz
+        qx, qy, qz = perp_part_s(px, py, pz, rx, ry, rz, ir2)
         GAx, GAy, GAz, pa = _one_body(p[o + TP_K_A], p[o + TP_TAU_A], p[o + TP_IZ_A], band, measure, ir6,
-                                      rhx, rhy, rhz, wax - ox, way - oy, waz - oz)
+                                      px, py, pz, qx, qy, qz)
         power -= pa
     if p[o + TP_ON_B] != 0.0:
+        px, py, pz = wbx - ox, wby - oy, wbz - oz
+        qx, qy, qz = perp_part_s(px, py, pz, rx, ry, rz, ir2)
         GBx, GBy, GBz, pb = _one_body(p[o + TP_K_B], p[o + TP_TAU_B], p[o + TP_IZ_B], band, measure, ir6,
-                                      rhx, rhy, rhz, wbx - ox, wby - oy, wbz - oz)
+                                      px, py, pz, qx, qy, qz)
         power -= pb
     Gox, Goy, Goz = -(GAx + GBx), -(GAy + GBy), -(GAz + GBz)
     cx, cy, cz = cross_s(Gox, Goy, Goz, rx, ry, rz)
-    f = 1.0 / (p[o + TP_MRED] * r2)
+    f = ir2 / p[o + TP_MRED]
     return GAx, GAy, GAz, GBx, GBy, GBz, cx * f, cy * f, cz * f, power
 
 
